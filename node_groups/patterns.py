@@ -476,24 +476,3 @@ def pattern_material(obj, pattern, *, backend="nodes", shadows=False, light=(0.0
         node.inputs["Light"].default_value = tuple(light)
     tree.links.new(node.outputs["Color"], emission.inputs["Color"])
     return material, tree, node, emission
-
-
-def light_direction(light_object, target=(0.0, 0.0, 0.0)):
-    """World direction (unit, 3-tuple) towards ``light_object`` for the pattern's Light input.
-
-    A sun shines along its local −Z, so the direction towards it is its +Z axis; any other
-    light counts from ``target`` to its position.
-    """
-    import bpy  # noqa: F401  (mathutils comes with it)
-    from mathutils import Vector
-
-    if getattr(light_object, "type", None) != "LIGHT":
-        raise ValueError(f"light_object={getattr(light_object, 'name', light_object)!r}: must be a light object")
-    world = light_object.matrix_world
-    if light_object.data.type == "SUN":
-        direction = world.to_3x3() @ Vector((0.0, 0.0, 1.0))
-    else:
-        direction = world.translation - Vector(target)
-    if direction.length == 0.0:
-        raise ValueError(f"light_object={light_object.name!r}: sits on the target; the direction is undefined")
-    return tuple(direction.normalized())

@@ -10,7 +10,7 @@ from bumpkit import render
 from bumpkit.addon import generators as gen
 from bumpkit.addon.tags import tag
 from bumpkit.node_groups.graph import Param, ensure_group
-from bumpkit.node_groups.lights import drive_light_direction
+from bumpkit.node_groups.lights import drive_light_direction, driving_light
 
 
 def build_tint(material, values, backend, light):
@@ -116,20 +116,57 @@ def test_backend_choice_and_notes(addon):
     assert gen.resolve_backend(with_osl, "AUTO", scene) == ("nodes", "")
 
 
+def point_light(location):
+    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    bpy.context.scene.collection.objects.link(light)
+    light.location = location
+    return light
+
+
 def test_light_direction_driver_follows_the_light(addon):
+    """A sun drives the input itself; a point light feeds it normalize(position − P) from three
+    helper nodes; switching replaces them, None removes them (lit renders: test_sps, test_pom_render)."""
     sun = render.sun((1.0, -2.0, -2.0))
     group = ensure_group("Light Probe", {}, lambda t: t.interface.new_socket(
         "Light", in_out="INPUT", socket_type="NodeSocketVector"))
     material, tree, _ = render.emission_material(obj=plane("A"))  # drivers run on data the scene uses
     node = tree.nodes.new("ShaderNodeGroup")
     node.node_tree = group
+    nodes_before = len(tree.nodes)
     drive_light_direction(node.inputs["Light"], sun)
     bpy.context.view_layer.update()
     bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
     direction = np.array(node.inputs["Light"].default_value)
     assert np.allclose(direction, -np.array([1.0, -2.0, -2.0]) / 3.0, atol=1e-6)  # towards the sun
+    assert len(tree.nodes) == nodes_before and driving_light(node.inputs["Light"]) == sun  # a sun: no nodes
+    point = point_light((3.0, 0.0, 4.0))
+    drive_light_direction(node.inputs["Light"], point)
+    assert node.inputs["Light"].is_linked and len(tree.nodes) == nodes_before + 3
+    assert driving_light(node.inputs["Light"]) == point and len(tree.animation_data.drivers) == 3
     drive_light_direction(node.inputs["Light"], None)
     assert not material.node_tree.animation_data or not material.node_tree.animation_data.drivers
+    assert len(tree.nodes) == nodes_before and driving_light(node.inputs["Light"]) is None
+
+
+LIT_OPTIONS = {"brick_wall": {"Shadow Steps": 4, "Max Steps": 4}, "parallax": {"Shadows": True, "Max Steps": 4},
+               "roughened": {"Shadows": True, "Max Steps": 4, "Patch Size": "9"},
+               "raytraced_pattern": {"Shadows": True}}
+
+
+@pytest.mark.parametrize("key", sorted(LIT_OPTIONS))
+def test_every_generator_with_a_light_picker_follows_the_light(addon, key):
+    """Shadows on and a light picked: the material's light input follows that light (a point
+    light per shading point), on every backend the generator has."""
+    assert {g.key for g in gen.generators() if g.uses_light} - {"test_tint"} == set(LIT_OPTIONS)
+    a = plane("A")
+    point = point_light((0.5, 0.2, 1.0))
+    for backend in gen.get(key).backends:
+        material, problems = gen.apply([a], key, LIT_OPTIONS[key], backend=backend.upper(), light=point)
+        assert problems == []
+        sockets = [s for n in material.node_tree.nodes for s in n.inputs
+                   if s.name in ("Light Direction", "Light") and s.bl_idname.startswith("NodeSocketVector")]
+        assert len(sockets) == 1, f"{key} {backend}: {len(sockets)} light inputs"
+        assert driving_light(sockets[0]) == point, f"{key} {backend}: the light input does not follow the light"
 
 
 def test_remove_unused_deletes_only_orphans_made_by_bumpkit(addon):

@@ -253,23 +253,6 @@ def test_bench_counts_nonfinite_pixels_and_states_its_resolution():
     assert B.RESOLUTION == B.FULL_RESOLUTION == B.QUICK_RESOLUTION == (96, 96)  # the report's render size
 
 
-def test_light_direction_from_a_sun_and_a_point_light():
-    import bpy
-    from bumpkit import render
-
-    sun = render.sun((0.0, -1.0, -1.0))
-    bpy.context.view_layer.update()
-    assert NP.light_direction(sun) == pytest.approx((0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)), abs=1e-6)
-    data = bpy.data.lights.new("Point", "POINT")
-    point = bpy.data.objects.new("Point", data)
-    bpy.context.scene.collection.objects.link(point)
-    point.location = (3.0, 0.0, 4.0)
-    bpy.context.view_layer.update()
-    assert NP.light_direction(point) == pytest.approx((0.6, 0.0, 0.8))
-    with pytest.raises(ValueError, match="must be a light object"):
-        NP.light_direction(bpy.data.objects.new("Empty", None))
-
-
 def test_pattern_command_lists_checks_and_writes_osl(tmp_path, capsys):
     from bumpkit.addon import cli
 

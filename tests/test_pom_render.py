@@ -316,3 +316,44 @@ def test_the_halving_case_is_told_apart_from_a_frozen_graph():
         frozen = core.trace(core.demo_height, uv0, e, **kwargs)
         halved = core.trace(core.demo_height, uv0, e, spare_stages="halve", **kwargs)
         assert (np.abs(frozen.uv - halved.uv).max(-1) > UV_TOL).mean() > 0.005, view
+
+
+def test_self_shadow_follows_a_sun_and_a_point_light():
+    """Relief self-shadowing driven by light objects (lights.drive_light_direction), head-on:
+    the shadow factor of every pixel against numpy with the same light vector, the sun's one
+    direction on the left plane and, on the right, the direction from each shading point to a
+    point light low over it (so the shadows fan out from under the light)."""
+    import bpy
+
+    from bumpkit.node_groups.lights import drive_light_direction
+
+    size, depth, steps = 32, 0.1, 8
+    sun_rays = np.array([0.9, -0.2, -0.2])  # low, so the relief shades a good share
+    point_position = np.array([0.5, 0.0, 0.1])  # low over the centre of the right plane
+    point = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    bpy.context.scene.collection.objects.link(point)
+    point.location = tuple(point_position)
+    group = builder.ensure_pom_group(builder.demo_height_group(), name="POM lit", max_steps=8, refinement="pom",
+                                     shadow_steps=steps)
+    for p, light in enumerate((render.sun(tuple(sun_rays)), point)):
+        material, tree, emission = render.emission_material(f"lit {p}")
+        node = builder.pom_node(tree, group)
+        node.inputs["Depth"].default_value = depth
+        drive_light_direction(node.inputs["Light Direction"], light)
+        tree.links.new(node.outputs["Shadow"], emission.inputs["Color"])
+        render.uv_plane(1.0, location=(p - 0.5, 0.0, 0.0)).data.materials.append(material)
+    bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
+    render.camera_ortho(2.0)
+    shadow = render.render(resolution=(2 * size, size)).rgb[..., 0]
+    u = (np.arange(size) + 0.5) / size
+    uv = np.stack(np.meshgrid(u, u[::-1]), -1).reshape(-1, 2).astype(np.float32)
+    position = np.concatenate([uv - [0.0, 0.5], np.zeros((len(uv), 1))], -1)  # on the right plane
+    lights = (np.broadcast_to(-sun_rays, (len(uv), 3)), point_position - position)  # tangent = world here
+    head_on = np.broadcast_to(np.float32([0.0, 0.0, 1.0]), (len(uv), 3))
+    for p, light in enumerate(lights):
+        expected = core.trace(core.demo_height, uv, head_on, depth=depth, min_steps=8, max_steps=8,
+                              refinement="pom", light=light.astype(np.float32), shadow_steps=steps).shadow
+        actual = shadow[:, p * size:(p + 1) * size].reshape(-1)
+        assert (expected < 0.5).mean() > 0.05, "the relief casts shadows at this light"
+        error = np.abs(actual - expected)
+        assert np.all(error <= 1e-3), f"{'sun point'.split()[p]}: worst {error.max():.3g}, {(error > 1e-3).sum()} pixels off"

@@ -692,6 +692,49 @@ def test_apply_material_presets_and_sine_driver():
         sps.apply_material(plane, values={"Strength": -1.0})
 
 
+def test_classic_mode_lit_by_a_sun_and_a_point_light_matches_numpy():
+    """Classic SPS driven by a light object: a sun gives one direction, a point light the
+    direction from each shading point to the light. Each pixel against numpy's Listing 9/10
+    lighting with the same per-pixel light vector."""
+    size = 24
+    sun_rays = np.array([-0.3, 0.4, -0.85])
+    point_position = np.array([0.9, 0.2, 0.35])  # low over the right plane: L turns across it
+    lights = [render.sun(tuple(sun_rays)), bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))]
+    bpy.context.scene.collection.objects.link(lights[1])
+    lights[1].location = tuple(point_position)
+    values = {"Repeat": 20.0, "Stretch": 0.3, "Strength": 1.5, "Angle": 30.0, "Shininess": 16.0, "Ambient": 0.1,
+              "Color": (0.6, 0.5, 0.4, 1.0)}
+    for p, light in enumerate(lights):
+        plane = render.uv_plane(1.0, location=(p - 0.5, 0.0, 0.0))
+        material, node = sps.apply_material(plane, name=f"classic lit {p}", mode="classic", values=values)
+        sps.drive_light_direction(node, light)
+        aovs = frame_aovs(material.node_tree)
+    bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
+    render.camera_ortho(2.0)
+    result = render.render(aovs=aovs, resolution=(2 * size, size))
+    uv = pixel_uv(size, size)
+    spec0, diff0 = core.sps_normals(uv, samples=9, repeat=20.0, stretch=0.3, strength=1.5, angle_deg=30.0)
+    tie = near_tie(uv, repeat=20.0, stretch=0.3, angle_deg=30.0)
+    view = np.broadcast_to(F32([0, 0, 1]), uv.shape[:-1] + (3,))
+    position = np.concatenate([uv - F32(0.5) + F32([0.5, 0.0]), np.zeros(uv.shape[:-1] + (1,), F32)], -1)
+    towards_point = point_position - position
+    directions = [np.broadcast_to(-sun_rays / np.linalg.norm(sun_rays), uv.shape[:-1] + (3,)),
+                  towards_point / np.linalg.norm(towards_point, axis=-1, keepdims=True)]
+    differing = []
+    for p, light in enumerate(directions):
+        columns = slice(p * size, (p + 1) * size)
+        frame = (result.aovs["t"][:, columns], result.aovs["nn"][:, columns])
+        expected = core.classic_shading(world(spec0, *frame), world(diff0, *frame), light.astype(F32), view,
+                                        colour=(0.6, 0.5, 0.4), ambient=0.1, shininess=16.0)
+        error = np.abs(result.rgb[:, columns] - expected).max(-1)
+        bad = error > 2e-4 * np.maximum(1.0, expected.max(-1))
+        assert not (bad & ~tie).any(), f"{lights[p].name}: max error {error[~tie].max():.3g}"
+        differing.append(bad)
+    check_ties(differing, "classic shading lit by light objects")
+    # the point light's direction really turns across the plane (a constant one would fail above)
+    assert np.degrees(np.arccos(np.clip((directions[1][0, 0] * directions[1][-1, -1]).sum(), -1, 1))) > 60
+
+
 def test_osl_and_node_shading_agree_and_reference_passes_add_up():
     """Lit shading, not only normals: the OSL closure sum equals the node group's at N = 24,
     and OSL at N = 27 equals the mean of three 9-normal passes (how the bench builds its
