@@ -200,6 +200,21 @@ def test_operators_headless(addon):
     assert "orphan.osl" not in bpy.data.texts
 
 
+def test_reapplying_from_the_panel_keeps_every_setting(addon):
+    """The Apply button on a material made before: its options, Backend and Light stay."""
+    a, b = plane("A"), plane("B")
+    sun = render.sun()
+    material, _ = gen.apply([a], "test_tint", {"Gain": 5.0, "Channel": "V"}, backend="NODES", light=sun)
+    with bpy.context.temp_override(selected_objects=[a, b], active_object=b):
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint") == {"FINISHED"}
+    settings = material.bumpkit
+    assert b.active_material == material
+    assert (settings.test_tint.gain, settings.test_tint.channel, settings.backend, settings.light) == (5.0, "V", "NODES", sun)
+    with bpy.context.temp_override(selected_objects=[a], active_object=a):  # asked for: changes it
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint", backend="OSL") == {"FINISHED"}
+    assert settings.backend == "OSL" and settings.test_tint.gain == 5.0
+
+
 def test_settings_survive_save_and_reload(addon, tmp_path):
     a = plane("A")
     gen.apply([a], "test_tint", {"Gain": 5.0, "Channel": "V"})

@@ -40,8 +40,11 @@ class BUMPKIT_OT_apply_generator(bpy.types.Operator):
         generator = gen.get(self.generator)
         previous = gen.find_material(generator)
         values = gen.stored_values(previous)[1] if previous is not None and previous.bumpkit.generator else {}
+        backend = self.backend  # re-applying keeps the material's Backend unless one is asked for
+        if previous is not None and not self.properties.is_property_set("backend"):
+            backend = previous.bumpkit.backend
         try:
-            material, problems = gen.apply(context.selected_objects, generator.key, values, backend=self.backend,
+            material, problems = gen.apply(context.selected_objects, generator.key, values, backend=backend,
                                            light=previous.bumpkit.light if previous is not None else None)
         except ValueError as error:
             self.report({"ERROR"}, str(error))
