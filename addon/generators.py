@@ -253,13 +253,14 @@ def stored_values(material):
     return generator, values
 
 
-def rebuild(material):
-    """Build ``material`` again from its stored settings (after a change in the sidebar).
+def rebuild(material, scene=None):
+    """Build ``material`` again from its stored settings (after a change in the sidebar) for
+    ``scene``'s render engine (default: the context's scene).
 
     Settings that cannot work together raise ``ValueError`` before the material changes.
     """
     generator, values = stored_values(material)
-    backend, _ = resolve_backend(generator, material.bumpkit.backend, bpy.context.scene)
+    backend, _ = resolve_backend(generator, material.bumpkit.backend, scene or bpy.context.scene)
     if generator.validate is not None:
         generator.validate(values, backend)
     generator.build(material, values, backend, material.bumpkit.light)

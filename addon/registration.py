@@ -14,6 +14,7 @@ from . import cli
 
 MODULES = (  # e.g. ".operators", ".panels": technique issues add theirs here
     ".ui",
+    ".backend_follow",  # after .ui, which registers the materials' settings
     ".assets",
 )
 

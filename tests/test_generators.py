@@ -169,6 +169,42 @@ def test_every_generator_with_a_light_picker_follows_the_light(addon, key):
         assert driving_light(sockets[0]) == point, f"{key} {backend}: the light input does not follow the light"
 
 
+def test_auto_backend_follows_the_render_engine(addon):
+    """Built as OSL under Cycles + OSL, an Auto material holds no Script node once the engine
+    is EEVEE or Cycles SVM, whether the view layer updates (the UI) or a script renders at once;
+    the sidebar says that Auto follows the engine."""
+    from uilayout import draw_panel
+
+    from bumpkit.addon.ui import panel
+
+    scene = bpy.context.scene
+    render.configure(engine="cycles", osl=True, resolution=(8, 8), samples=1)
+    a = plane("A")
+    material, _ = gen.apply([a], "pattern_2d")
+
+    def scripts():
+        return sum(n.bl_idname == "ShaderNodeScript" for n in material.node_tree.nodes)
+
+    assert scripts() == 1
+    scene.render.engine = bumpkit.addon.compat.eevee_engine_id()
+    bpy.context.view_layer.update()
+    assert scripts() == 0 and material.bumpkit.backend == "AUTO"
+    with bpy.context.temp_override(active_object=a, object=a, selected_objects=[a]):
+        drawn = draw_panel(panel.BUMPKIT_PT_sidebar_view3d, bpy.context)
+    assert ("label", "Auto: the node group here; rebuilt when the render engine changes") in drawn
+    render.sun((0.2, 0.3, -1.0))
+    render.camera_ortho(2.0)
+    render.configure(engine="cycles", osl=True)
+    bpy.context.view_layer.update()
+    assert scripts() == 1
+    scene.cycles.shading_system = False  # a script switches to SVM and renders at once
+    bpy.ops.render.render()
+    assert scripts() == 0
+    svm = render.render(resolution=(8, 8), osl=False).rgb
+    material.bumpkit.backend = "NODES"
+    assert np.array_equal(render.render(resolution=(8, 8), osl=False).rgb, svm) and svm.max() > 0.01
+
+
 def test_remove_unused_deletes_only_orphans_made_by_bumpkit(addon):
     used = plane("A")
     gen.apply([used], "test_tint")

@@ -95,7 +95,10 @@ def draw(layout, context):
         column = layout.column(align=True)
         column.label(text=material.name, icon=generator.icon)
         column.prop(settings, "backend")
-        _, note = gen.resolve_backend(generator, settings.backend, scene)
+        backend, note = gen.resolve_backend(generator, settings.backend, scene)
+        if settings.backend == "AUTO" and len(generator.backends) > 1:
+            built = "the OSL script" if backend == "osl" else "the node group"
+            column.label(text=f"Auto: {built} here; rebuilt when the render engine changes", icon="INFO")
         for message in (note, settings.problem):
             if message:
                 column.label(text=message, icon="ERROR")
