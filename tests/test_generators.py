@@ -99,6 +99,11 @@ def test_linked_objects_are_refused_with_the_reason(addon, tmp_path):
     linked = bpy.data.objects["Linked"]
     material, problems = gen.apply([linked], "test_tint")
     assert material is None and "is linked from" in problems[0] and "Make Local" in problems[0]
+    bpy.context.scene.collection.objects.link(linked)
+    override = linked.override_create(remap_local_usages=True)
+    assert override.override_library is not None and override.library is None
+    material, problems = gen.apply([override], "test_tint")
+    assert material is None and problems == [f"{override.name!r} is a library override: its materials come from the library"]
 
 
 def test_backend_choice_and_notes(addon):
@@ -262,7 +267,7 @@ def test_settings_survive_save_and_reload(addon, tmp_path):
     assert material.bumpkit.test_tint.gain == 5.0 and material.bumpkit.test_tint.channel == "V"
 
 
-def test_sidebar_polls_and_draws_in_both_editors(addon):
+def test_sidebar_draws_in_both_editors(addon):
     from uilayout import draw_panel
 
     from bumpkit.addon.ui import panel
@@ -281,6 +286,23 @@ def test_sidebar_polls_and_draws_in_both_editors(addon):
         assert ("prop", "BUMPKIT_PG_test_tint", "gain") in drawn_after
         assert ("prop", "BUMPKIT_PG_material", "light") in drawn_after
         assert ("operator", "bumpkit.remove_unused") in drawn_after
+
+
+def test_shader_editor_panel_polls_true_only_in_shader_node_editors():
+    """The real poll, in the factory file's real editors: the Shading workspace's Shader Editor
+    shows the panel, the Geometry Nodes and Compositor editors and the 3D Viewport do not."""
+    from bumpkit.addon.ui import panel
+
+    seen = {}
+    for screen in bpy.data.screens:
+        for area in screen.areas:
+            space = area.spaces.active
+            with bpy.context.temp_override(screen=screen, area=area, space_data=space):
+                shown = panel.BUMPKIT_PT_sidebar_shader.poll(bpy.context)
+            kind = getattr(space, "tree_type", space.type)
+            seen.setdefault(kind, set()).add(shown)
+    assert seen["ShaderNodeTree"] == {True}
+    assert seen["GeometryNodeTree"] == seen["CompositorNodeTree"] == seen["VIEW_3D"] == {False}
 
 
 def test_saving_leaves_out_unused_bumpkit_data(addon, tmp_path):
