@@ -737,18 +737,26 @@ def test_classic_mode_lit_by_a_sun_and_a_point_light_matches_numpy():
 
 def test_osl_and_node_shading_agree_and_reference_passes_add_up():
     """Lit shading, not only normals: the OSL closure sum equals the node group's at N = 24,
-    and OSL at N = 27 equals the mean of three 9-normal passes (how the bench builds its
+    for a metal and for Metallic 0.3 (so the diffuse lobes are compared too), and OSL at N = 27 equals the mean of three 9-normal passes (how the bench builds its
     1080-normal reference)."""
     from bumpkit.addon.bench import sps as bench
 
     obj = bench._scene("sphere")
     resolution = (24, 24)
     bench._nodes_material(obj, 24)
-    nodes = bench._render(resolution).rgb
+    group = next(n for n in obj.data.materials[0].node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
+    nodes = {}
+    for metallic in (1.0, 0.3):  # at 0.3 the diffuse lobes carry about half the light
+        group.inputs["Metallic"].default_value = metallic
+        nodes[metallic] = bench._render(resolution).rgb
     node = bench._osl_material(obj, 24)
-    osl = bench._render(resolution, osl=True).rgb
-    assert nodes.max() > 0.5
-    assert_image_close(osl, nodes, name="osl vs nodes N=24", max_error=1e-4 * nodes.max())
+    for metallic, expected in nodes.items():
+        node.inputs["Metallic"].default_value = metallic
+        osl = bench._render(resolution, osl=True).rgb
+        assert expected.max() > 0.5
+        assert_image_close(osl, expected, name=f"osl vs nodes N=24 Metallic={metallic}",
+                           max_error=1e-4 * expected.max())
+    node.inputs["Metallic"].default_value = 1.0
     node.inputs["Samples"].default_value = 27
     full = bench._render(resolution, osl=True).rgb
     node.inputs["Samples"].default_value = 9
