@@ -234,3 +234,29 @@ def test_moving_sine_stripe_follows_the_time_input(backend):
     assert (still["id"] != _reference(spec, 0.0, None, time=0.7)["id"]).sum() > 10  # it did move
     unmoved = P.load("sine_and_holes")
     assert (_reference(unmoved, 0.0, None)["id"] != still["id"]).sum() > 50  # the holes moved
+
+
+@pytest.mark.parametrize("backend", ["osl", "nodes"])
+def test_shadows_follow_a_point_light(backend):
+    """The Light input driven by a point light (lights.drive_light_direction): each pixel's
+    shadow, normal and colour against numpy with the direction from that pixel's point on the
+    plane to the light."""
+    import bpy
+
+    from bumpkit.node_groups.lights import drive_light_direction
+
+    pattern, view_deg = _pattern("mixed"), 45.0
+    tree, node, emission = B.pattern_scene(pattern, backend, view_deg, shadows=True, light=LIGHT)
+    point = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    bpy.context.scene.collection.objects.link(point)
+    point.location = position = np.array([0.3, -0.2, 0.6])
+    drive_light_direction(node.inputs["Light"], point)
+    bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
+    out = B.read_outputs(tree, node, emission, OUTPUTS, backend=backend, resolution=RESOLUTION)
+    uv = P.ortho_plane_uv(*RESOLUTION, scale=B.VIEW_SCALE, plane_size=B.PLANE_SIZE, view_deg=view_deg,
+                          azimuth_deg=B.AZIMUTH).reshape(-1, 2)
+    on_plane = np.concatenate([(uv - 0.5) * B.PLANE_SIZE, np.zeros((len(uv), 1))], -1)
+    light = position - on_plane  # tangent space is world space on this plane
+    check_golden(out, pattern, view_deg, light, normal_tol=5e-4, depth_tol=2e-4, color_tol=1e-6,
+                 name=f"{backend}-point-light")
+    assert 0.05 < (_reference(pattern, view_deg, light)["shadow"] == 0).mean() < 0.5
