@@ -318,7 +318,7 @@ def test_the_halving_case_is_told_apart_from_a_frozen_graph():
         assert (np.abs(frozen.uv - halved.uv).max(-1) > UV_TOL).mean() > 0.005, view
 
 
-def test_self_shadow_follows_a_sun_and_a_point_light():
+def test_self_shadow_follows_a_sun_and_a_point_light(engine):
     """Relief self-shadowing driven by light objects (lights.drive_light_direction), head-on:
     the shadow factor of every pixel against numpy with the same light vector, the sun's one
     direction on the left plane and, on the right, the direction from each shading point to a
@@ -344,7 +344,7 @@ def test_self_shadow_follows_a_sun_and_a_point_light():
         render.uv_plane(1.0, location=(p - 0.5, 0.0, 0.0)).data.materials.append(material)
     bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
     render.camera_ortho(2.0)
-    shadow = render.render(resolution=(2 * size, size)).rgb[..., 0]
+    shadow = render.render(resolution=(2 * size, size), engine=engine).rgb[..., 0]
     u = (np.arange(size) + 0.5) / size
     uv = np.stack(np.meshgrid(u, u[::-1]), -1).reshape(-1, 2).astype(np.float32)
     position = np.concatenate([uv - [0.0, 0.5], np.zeros((len(uv), 1))], -1)  # on the right plane
@@ -356,4 +356,4 @@ def test_self_shadow_follows_a_sun_and_a_point_light():
         actual = shadow[:, p * size:(p + 1) * size].reshape(-1)
         assert (expected < 0.5).mean() > 0.05, "the relief casts shadows at this light"
         error = np.abs(actual - expected)
-        assert np.all(error <= 1e-3), f"{'sun point'.split()[p]}: worst {error.max():.3g}, {(error > 1e-3).sum()} pixels off"
+        assert np.all(error <= 1e-3), f"{engine} {'sun point'.split()[p]}: worst {error.max():.3g}, {(error > 1e-3).sum()} pixels off"
