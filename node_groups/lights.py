@@ -59,14 +59,15 @@ def drive_light_direction(socket, light):
     (drivers on the Subtract node follow the light). Calling it again replaces what it made
     before; ``light=None`` removes it (the socket keeps its last value).
     """
+    tree = socket.id_data
+    path = socket.path_from_id()  # adding or removing nodes can move sockets: found again by path
     _remove(socket)
     if light is None:
         return
-    tree = socket.id_data
+    socket = tree.path_resolve(path)
     if getattr(light, "type", None) == "LIGHT" and light.data.type == "SUN":
         _add_drivers(tree, socket.path_from_id("default_value"), light, row=2)
         return
-    path = socket.path_from_id()  # adding nodes can move sockets: find it again by path
     location = socket.node.location.copy()
     geometry = tree.nodes.new("ShaderNodeNewGeometry")
     towards = tree.nodes.new("ShaderNodeVectorMath")
