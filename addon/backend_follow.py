@@ -88,7 +88,8 @@ def _on_engine_message():
 def _subscribe():
     bpy.msgbus.clear_by_owner(_owner)
     keys = [(bpy.types.RenderSettings, "engine")]
-    cycles = getattr(bpy.context.scene, "cycles", None) if bpy.context.scene is not None else None
+    scene = getattr(bpy.context, "scene", None)  # none while Blender starts: load_post subscribes again
+    cycles = getattr(scene, "cycles", None)
     if cycles is not None:
         keys += [(type(cycles), "shading_system"), (type(cycles), "device")]
     for key in keys:
