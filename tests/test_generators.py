@@ -162,14 +162,16 @@ LIT_OPTIONS = {"brick_wall": {"Shadow Steps": 4, "Max Steps": 4}, "parallax": {"
 def test_every_generator_with_a_light_picker_follows_the_light(addon, key):
     """Shadows on and a light picked: the material's light input follows that light (a point
     light per shading point), on every backend the generator has."""
-    assert {g.key for g in gen.generators() if g.uses_light} - {"test_tint"} == set(LIT_OPTIONS)
+    untested = {g.key for g in gen.generators() if g.uses_light} - {"test_tint"} - set(LIT_OPTIONS)
+    assert not untested, f"add options that use the light for {sorted(untested)} to LIT_OPTIONS"
     a = plane("A")
     point = point_light((0.5, 0.2, 1.0))
     for backend in gen.get(key).backends:
         material, problems = gen.apply([a], key, LIT_OPTIONS[key], backend=backend.upper(), light=point)
         assert problems == []
         sockets = [s for n in material.node_tree.nodes for s in n.inputs
-                   if s.name in ("Light Direction", "Light") and s.bl_idname.startswith("NodeSocketVector")]
+                   if s.name in ("Light Direction", "LightDirection", "Light")
+                   and s.bl_idname.startswith("NodeSocketVector")]
         assert len(sockets) == 1, f"{key} {backend}: {len(sockets)} light inputs"
         assert driving_light(sockets[0]) == point, f"{key} {backend}: the light input does not follow the light"
 
