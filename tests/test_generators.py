@@ -10,7 +10,7 @@ from bumpkit import render
 from bumpkit.addon import generators as gen
 from bumpkit.addon.tags import tag
 from bumpkit.node_groups.graph import Param, ensure_group
-from bumpkit.node_groups.lights import drive_light_direction
+from bumpkit.node_groups.lights import drive_light_direction, driving_light
 
 
 def build_tint(material, values, backend, light):
@@ -99,6 +99,11 @@ def test_linked_objects_are_refused_with_the_reason(addon, tmp_path):
     linked = bpy.data.objects["Linked"]
     material, problems = gen.apply([linked], "test_tint")
     assert material is None and "is linked from" in problems[0] and "Make Local" in problems[0]
+    bpy.context.scene.collection.objects.link(linked)
+    override = linked.override_create(remap_local_usages=True)
+    assert override.override_library is not None and override.library is None
+    material, problems = gen.apply([override], "test_tint")
+    assert material is None and problems == [f"{override.name!r} is a library override: its materials come from the library"]
 
 
 def test_backend_choice_and_notes(addon):
@@ -116,20 +121,95 @@ def test_backend_choice_and_notes(addon):
     assert gen.resolve_backend(with_osl, "AUTO", scene) == ("nodes", "")
 
 
+def point_light(location):
+    light = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
+    bpy.context.scene.collection.objects.link(light)
+    light.location = location
+    return light
+
+
 def test_light_direction_driver_follows_the_light(addon):
+    """A sun drives the input itself; a point light feeds it normalize(position − P) from three
+    helper nodes; switching replaces them, None removes them (lit renders: test_sps, test_pom_render)."""
     sun = render.sun((1.0, -2.0, -2.0))
     group = ensure_group("Light Probe", {}, lambda t: t.interface.new_socket(
         "Light", in_out="INPUT", socket_type="NodeSocketVector"))
     material, tree, _ = render.emission_material(obj=plane("A"))  # drivers run on data the scene uses
     node = tree.nodes.new("ShaderNodeGroup")
     node.node_tree = group
+    nodes_before = len(tree.nodes)
     drive_light_direction(node.inputs["Light"], sun)
     bpy.context.view_layer.update()
     bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
     direction = np.array(node.inputs["Light"].default_value)
     assert np.allclose(direction, -np.array([1.0, -2.0, -2.0]) / 3.0, atol=1e-6)  # towards the sun
+    assert len(tree.nodes) == nodes_before and driving_light(node.inputs["Light"]) == sun  # a sun: no nodes
+    point = point_light((3.0, 0.0, 4.0))
+    drive_light_direction(node.inputs["Light"], point)
+    assert node.inputs["Light"].is_linked and len(tree.nodes) == nodes_before + 3
+    assert driving_light(node.inputs["Light"]) == point and len(tree.animation_data.drivers) == 3
     drive_light_direction(node.inputs["Light"], None)
     assert not material.node_tree.animation_data or not material.node_tree.animation_data.drivers
+    assert len(tree.nodes) == nodes_before and driving_light(node.inputs["Light"]) is None
+
+
+LIT_OPTIONS = {"brick_wall": {"Shadow Steps": 4, "Max Steps": 4}, "parallax": {"Shadows": True, "Max Steps": 4},
+               "roughened": {"Shadows": True, "Max Steps": 4, "Patch Size": "9"},
+               "raytraced_pattern": {"Shadows": True}}
+
+
+@pytest.mark.parametrize("key", sorted(LIT_OPTIONS))
+def test_every_generator_with_a_light_picker_follows_the_light(addon, key):
+    """Shadows on and a light picked: the material's light input follows that light (a point
+    light per shading point), on every backend the generator has."""
+    untested = {g.key for g in gen.generators() if g.uses_light} - {"test_tint"} - set(LIT_OPTIONS)
+    assert not untested, f"add options that use the light for {sorted(untested)} to LIT_OPTIONS"
+    a = plane("A")
+    point = point_light((0.5, 0.2, 1.0))
+    for backend in gen.get(key).backends:
+        material, problems = gen.apply([a], key, LIT_OPTIONS[key], backend=backend.upper(), light=point)
+        assert problems == []
+        sockets = [s for n in material.node_tree.nodes for s in n.inputs
+                   if s.name in ("Light Direction", "LightDirection", "Light")
+                   and s.bl_idname.startswith("NodeSocketVector")]
+        assert len(sockets) == 1, f"{key} {backend}: {len(sockets)} light inputs"
+        assert driving_light(sockets[0]) == point, f"{key} {backend}: the light input does not follow the light"
+
+
+def test_auto_backend_follows_the_render_engine(addon):
+    """Built as OSL under Cycles + OSL, an Auto material holds no Script node once the engine
+    is EEVEE or Cycles SVM, whether the view layer updates (the UI) or a script renders at once;
+    the sidebar says that Auto follows the engine."""
+    from uilayout import draw_panel
+
+    from bumpkit.addon.ui import panel
+
+    scene = bpy.context.scene
+    render.configure(engine="cycles", osl=True, resolution=(8, 8), samples=1)
+    a = plane("A")
+    material, _ = gen.apply([a], "pattern_2d")
+
+    def scripts():
+        return sum(n.bl_idname == "ShaderNodeScript" for n in material.node_tree.nodes)
+
+    assert scripts() == 1
+    scene.render.engine = bumpkit.addon.compat.eevee_engine_id()
+    bpy.context.view_layer.update()
+    assert scripts() == 0 and material.bumpkit.backend == "AUTO"
+    with bpy.context.temp_override(active_object=a, object=a, selected_objects=[a]):
+        drawn = draw_panel(panel.BUMPKIT_PT_sidebar_view3d, bpy.context)
+    assert ("label", "Auto: the node group here; rebuilt when the render engine changes") in drawn
+    render.sun((0.2, 0.3, -1.0))
+    render.camera_ortho(2.0)
+    render.configure(engine="cycles", osl=True)
+    bpy.context.view_layer.update()
+    assert scripts() == 1
+    scene.cycles.shading_system = False  # a script switches to SVM and renders at once
+    bpy.ops.render.render()
+    assert scripts() == 0
+    svm = render.render(resolution=(8, 8), osl=False).rgb
+    material.bumpkit.backend = "NODES"
+    assert np.array_equal(render.render(resolution=(8, 8), osl=False).rgb, svm) and svm.max() > 0.01
 
 
 def test_remove_unused_deletes_only_orphans_made_by_bumpkit(addon):
@@ -163,6 +243,21 @@ def test_operators_headless(addon):
     assert "orphan.osl" not in bpy.data.texts
 
 
+def test_reapplying_from_the_panel_keeps_every_setting(addon):
+    """The Apply button on a material made before: its options, Backend and Light stay."""
+    a, b = plane("A"), plane("B")
+    sun = render.sun()
+    material, _ = gen.apply([a], "test_tint", {"Gain": 5.0, "Channel": "V"}, backend="NODES", light=sun)
+    with bpy.context.temp_override(selected_objects=[a, b], active_object=b):
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint") == {"FINISHED"}
+    settings = material.bumpkit
+    assert b.active_material == material
+    assert (settings.test_tint.gain, settings.test_tint.channel, settings.backend, settings.light) == (5.0, "V", "NODES", sun)
+    with bpy.context.temp_override(selected_objects=[a], active_object=a):  # asked for: changes it
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint", backend="OSL") == {"FINISHED"}
+    assert settings.backend == "OSL" and settings.test_tint.gain == 5.0
+
+
 def test_settings_survive_save_and_reload(addon, tmp_path):
     a = plane("A")
     gen.apply([a], "test_tint", {"Gain": 5.0, "Channel": "V"})
@@ -174,7 +269,7 @@ def test_settings_survive_save_and_reload(addon, tmp_path):
     assert material.bumpkit.test_tint.gain == 5.0 and material.bumpkit.test_tint.channel == "V"
 
 
-def test_sidebar_polls_and_draws_in_both_editors(addon):
+def test_sidebar_draws_in_both_editors(addon):
     from uilayout import draw_panel
 
     from bumpkit.addon.ui import panel
@@ -193,6 +288,23 @@ def test_sidebar_polls_and_draws_in_both_editors(addon):
         assert ("prop", "BUMPKIT_PG_test_tint", "gain") in drawn_after
         assert ("prop", "BUMPKIT_PG_material", "light") in drawn_after
         assert ("operator", "bumpkit.remove_unused") in drawn_after
+
+
+def test_shader_editor_panel_polls_true_only_in_shader_node_editors():
+    """The real poll, in the factory file's real editors: the Shading workspace's Shader Editor
+    shows the panel, the Geometry Nodes and Compositor editors and the 3D Viewport do not."""
+    from bumpkit.addon.ui import panel
+
+    seen = {}
+    for screen in bpy.data.screens:
+        for area in screen.areas:
+            space = area.spaces.active
+            with bpy.context.temp_override(screen=screen, area=area, space_data=space):
+                shown = panel.BUMPKIT_PT_sidebar_shader.poll(bpy.context)
+            kind = getattr(space, "tree_type", space.type)
+            seen.setdefault(kind, set()).add(shown)
+    assert seen["ShaderNodeTree"] == {True}
+    assert seen["GeometryNodeTree"] == seen["CompositorNodeTree"] == seen["VIEW_3D"] == {False}
 
 
 def test_saving_leaves_out_unused_bumpkit_data(addon, tmp_path):
