@@ -160,11 +160,13 @@ SILHOUETTE = Param("Silhouette", False, 0, 1, description="transparent where the
                    socket_type="NodeSocketBool")
 
 
-def _traced_material(material, height, values, light):
+def _traced_material(material, height, values, light, *, texel_image=None):
     """``material``: ``height`` (an image or a height group) traced by POM into a Principled BSDF.
 
     ``values`` holds the tracing options (Depth, Max Steps, Refinement, Normals, Shadows,
-    Silhouette) and optionally a Color Image read at the traced UV.
+    Silhouette) and optionally a Color Image read at the traced UV. The normals' neighbours lie
+    one texel of ``texel_image`` apart (default: ``height`` when it is an image; a procedural
+    height keeps the group's default).
     """
     shadows = bool(values["Shadows"])
     group = pom.ensure_pom_group(
@@ -177,6 +179,10 @@ def _traced_material(material, height, values, light):
     node = pom.pom_node(tree, group, uv_map="")
     node.location = (-500.0, 0.0)
     node.inputs["Depth"].default_value = values["Depth"]
+    if texel_image is None and type(height).__name__ == "Image":
+        texel_image = height
+    if texel_image is not None:
+        node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value = pom.image_texel(texel_image)
     if values.get("Color Image") is not None:
         color = tree.nodes.new("ShaderNodeTexImage")
         color.image = values["Color Image"]
@@ -278,7 +284,7 @@ def _build_roughened(material, values, backend, light):
 
         signature = repr((image["bumpkit_signature"], cells, float(values["Intensity"])))
         height = _cached_image(f"Bumpkit Patch Heightmap ({material.name})", signature, bake)
-    _traced_material(material, height, values, light)
+    _traced_material(material, height, values, light, texel_image=values["Height Image"])
 
 
 def _dspatch_intensity():

@@ -39,7 +39,11 @@ from .graph import Graph, Param, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit POM"
 DEPTH_UNITS = ("UV", "SCENE")
-INTERPOLATIONS = ("Linear", "Closest", "Cubic", "Smart")
+# Closest and Linear only: each has a numpy twin (core.closest_sampler, core.bilinear_sampler)
+# read alike by the node group and the OSL script. Cycles' Cubic (and Smart, which Cycles runs as
+# Cubic) is a B-spline that smooths the heights rather than passing through them, and the OSL
+# script would need a lookup of its own to match it in every Cycles version.
+INTERPOLATIONS = ("Linear", "Closest")
 
 DEPTH = Param("Depth", 0.05, 0.0, 10.0, unit="UV units or scene units",
               description="depth of height 0 below height 1")
@@ -88,6 +92,19 @@ def check_height_source(height):
         return height
     raise ValueError(f"height={getattr(height, 'name', height)!r}: must be an image or a shader node group "
                      "with a Vector input \"UV\" and a Float output \"Height\"")
+
+
+def image_texel(image):
+    """``(1 / width, 1 / height)`` of ``image``: the neighbour distance (UV units) of normals
+    read from it, one texel along each axis; the Texel U/V default for an image without pixels.
+
+    Read when a group or script node is set up, so a material follows a resized image when it
+    is rebuilt (applying again, or changing any of its settings).
+    """
+    cols, rows = image.size
+    if cols <= 0 or rows <= 0:
+        return TEXEL_U.default, TEXEL_V.default
+    return 1.0 / cols, 1.0 / rows
 
 
 def check_uv_map(obj, uv_map):
@@ -378,7 +395,8 @@ def osl_source(height_function=None):
 def osl_script_node(tree, height_function=None, *, name="Bumpkit POM", image=None):
     """A compiled script node of ``osl/pom.osl`` in ``tree`` (see :func:`osl_source`), with the
     image orientation of this Blender version set; ``image`` (a Blender image of a file) sets
-    HeightMap and the image size the script's lookup needs."""
+    HeightMap, the image size the script's lookup needs and the normals' TexelU/V to one texel
+    (:func:`image_texel`)."""
     from ..addon import compat
     from ..addon.osl_support import ensure_oslquery_path, script_node
 
@@ -395,4 +413,5 @@ def osl_script_node(tree, height_function=None, *, name="Bumpkit POM", image=Non
         node.inputs["HeightMap"].default_value = bpy.path.abspath(image.filepath)
         node.inputs["ImageWidth"].default_value = cols
         node.inputs["ImageHeight"].default_value = rows
+        node.inputs["TexelU"].default_value, node.inputs["TexelV"].default_value = image_texel(image)
     return node

@@ -97,7 +97,7 @@ float bumpkit_texel(string file, float ix, float iy, float cols, float rows, int
 // blends the border texels with it. So the lookup is built from texel-centre reads:
 // "closest" reads the texel under the UV, "linear" blends the four around it by hand (texel
 // centres at (i + 0.5) / size, as addon/core/pom.py bilinear_sampler), with the neighbours
-// wrapped or clamped here; other modes ("cubic") are left to texture(). texel_u, texel_v =
+// wrapped or clamped here; any other mode reads "linear". texel_u, texel_v =
 // 1 / image width, 1 / image height, passed in (gettextureinfo "resolution" is not usable in
 // every Cycles build). Zero derivatives: a point lookup.
 float bumpkit_image_height(string file, point uv, float texel_u, float texel_v, string interpolation,
@@ -111,20 +111,15 @@ float bumpkit_image_height(string file, point uv, float texel_u, float texel_v, 
     }
     if (interpolation == "closest")
         return bumpkit_texel(file, floor(s * cols), floor(t * rows), cols, rows, wrap_around, flip_v);
-    if (interpolation == "linear") {
-        float x = s * cols - 0.5, y = t * rows - 0.5;
-        float x0 = floor(x), y0 = floor(y);
-        float tx = x - x0, ty = y - y0;
-        float bottom = bumpkit_texel(file, x0, y0, cols, rows, wrap_around, flip_v) * (1.0 - tx)
-                       + bumpkit_texel(file, x0 + 1.0, y0, cols, rows, wrap_around, flip_v) * tx;
-        float top = bumpkit_texel(file, x0, y0 + 1.0, cols, rows, wrap_around, flip_v) * (1.0 - tx)
-                    + bumpkit_texel(file, x0 + 1.0, y0 + 1.0, cols, rows, wrap_around, flip_v) * tx;
-        return bottom * (1.0 - ty) + top * ty;
-    }
-    s = clamp(s, 0.5 * texel_u, 1.0 - 0.5 * texel_u);
-    t = clamp(t, 0.5 * texel_v, 1.0 - 0.5 * texel_v);
-    return (float)texture(file, s, flip_v ? 1.0 - t : t, 0.0, 0.0, 0.0, 0.0, "interp", interpolation,
-                          "wrap", wrap_around ? "periodic" : "clamp");
+    // "linear", and any other name: there is no cubic twin
+    float x = s * cols - 0.5, y = t * rows - 0.5;
+    float x0 = floor(x), y0 = floor(y);
+    float tx = x - x0, ty = y - y0;
+    float bottom = bumpkit_texel(file, x0, y0, cols, rows, wrap_around, flip_v) * (1.0 - tx)
+                   + bumpkit_texel(file, x0 + 1.0, y0, cols, rows, wrap_around, flip_v) * tx;
+    float top = bumpkit_texel(file, x0, y0 + 1.0, cols, rows, wrap_around, flip_v) * (1.0 - tx)
+                + bumpkit_texel(file, x0 + 1.0, y0 + 1.0, cols, rows, wrap_around, flip_v) * tx;
+    return bottom * (1.0 - ty) + top * ty;
 }
 
 // RESULT = the normal at UV of the height function HEIGHT(point uv) by SCHEME ("2", "4", "8",

@@ -157,3 +157,45 @@ def test_generators_follow_a_uv_map_of_any_name(addon, key):
     plane.data.uv_layers[0].name = "UVMap"
     named = render.render(exact=False, samples=2, resolution=(24, 24)).rgb
     assert np.abs(painted - named).max() < 1e-6 and painted.max() > 0.02
+
+
+def _pom_node(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"
+                and n.node_tree.name.startswith("Bumpkit POM"))
+
+
+def _texel(material):
+    node = _pom_node(material)
+    return node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value
+
+
+def test_normals_read_one_texel_of_the_height_image_and_follow_a_resized_one(addon, tmp_path):
+    """A 64 × 32 height image: the normals' neighbours lie 1/64 along U and 1/32 along V, in
+    Parallax from image and in the roughened heightmap; the patch heightmap baked without an
+    image has its own texel; the OSL script node reads the same. Rebuilding after the image
+    file changed size (reload) follows it."""
+    from bumpkit.addon.exr import write_exr
+    from bumpkit.node_groups import pom
+
+    path = tmp_path / "height.exr"
+    write_exr(path, {"Y": np.random.default_rng(3).random((32, 64)).astype(np.float32)})
+    image = bpy.data.images.load(str(path))
+    image.colorspace_settings.name = "Non-Color"
+    plane = lit_plane()
+    material, _ = gen.apply([plane], "parallax", {"Height Image": image, "Max Steps": 8})
+    assert _texel(material) == pytest.approx((1 / 64, 1 / 32), rel=1e-6)
+    roughened, _ = gen.apply([render.uv_plane(name="other")], "roughened",
+                             {"Height Image": image, "Max Steps": 8, "Patch Size": "9"})
+    assert _texel(roughened) == pytest.approx((1 / 64, 1 / 32), rel=1e-6)
+    roughened.bumpkit.roughened.height_image = None  # a heightmap made only of patches: baked at 512²
+    assert _texel(roughened) == pytest.approx((1 / materials.PATCH_HEIGHTMAP_TEXELS,) * 2, rel=1e-6)
+    tree = bpy.data.materials.new("osl").node_tree
+    script = pom.osl_script_node(tree, image=image)
+    assert (script.inputs["TexelU"].default_value, script.inputs["TexelV"].default_value) == \
+        pytest.approx((1 / 64, 1 / 32), rel=1e-6)
+
+    write_exr(path, {"Y": np.zeros((16, 128), np.float32)})  # the file changes size
+    image.reload()
+    assert tuple(image.size) == (128, 16)
+    material.bumpkit.parallax.max_steps = 9  # any change rebuilds the material and reads the size again
+    assert _texel(material) == pytest.approx((1 / 128, 1 / 16), rel=1e-6)

@@ -386,6 +386,79 @@ def test_an_empty_uv_map_name_follows_the_active_map_of_any_name():
         _assert_uv_close(f"{plane.name} active map", image[mask][:, :2], expected.uv, _near_ties(trace, uv0, view))
 
 
+def _world(local, frame, mask):
+    """Tangent-space vectors (N, 3) turned into unit world vectors by Blender's shading frame
+    (the frame AOVs of ``frame`` at the pixels ``mask``; unsigned bitangent N × T)."""
+    t, n = frame.aovs["frame_t"][mask].astype(np.float64), frame.aovs["frame_n"][mask].astype(np.float64)
+    w = local[:, :1] * t + local[:, 1:2] * np.cross(n, t) + local[:, 2:] * n
+    return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+
+def _assert_normals_match(name, rendered, rendered_uv, frame, mask, hit_normal, tol_deg=0.05):
+    """World normals ``rendered`` (N, 3) equal ``hit_normal(uv)`` (numpy, tangent space) at the
+    shader's own hit UVs, except on near-tie pixels where the reference itself turns when the
+    hit moves by ~1e-6 (at most 0.5 %); returns the reference (N, 3)."""
+    from bumpkit.addon.core import normals as core_normals
+
+    want = _world(hit_normal(rendered_uv).astype(np.float64), frame, mask)
+    angle = core_normals.angle_deg(rendered, want)
+    wobble = np.zeros(len(want))
+    for du in ((2e-6, 0.0), (0.0, 2e-6), (-2e-6, -2e-6)):
+        nudged = _world(hit_normal((rendered_uv + np.array(du, np.float32)).astype(np.float32)).astype(np.float64),
+                        frame, mask)
+        wobble = np.maximum(wobble, core_normals.angle_deg(nudged, want))
+    off = ~(angle <= tol_deg)
+    assert not (off & (wobble < 0.02)).any(), f"{name} normal: worst {angle[off & (wobble < 0.02)].max():.3g}°"
+    assert off.sum() <= max(1, 0.005 * len(off)), f"{name} normal: {off.sum()} near-tie pixels"
+    return want
+
+
+def test_normals_of_a_non_square_height_image_match_numpy_in_nodes_and_osl(tmp_path):
+    """A 64 × 32 height image: the normals' neighbours lie one texel apart along each axis
+    (1/64, 1/32, :func:`builder.image_texel`), in the node group and the OSL script alike."""
+    from bumpkit.addon.core import normals as core_normals
+    from bumpkit.addon.exr import write_exr
+
+    rng = np.random.default_rng(5)
+    pixels = (0.2 + 0.6 * np.kron(rng.random((4, 8)), np.ones((8, 8)))
+              + 0.2 * rng.random((32, 64))).astype(np.float32)
+    path = tmp_path / "height.exr"
+    write_exr(path, {"Y": pixels})
+    image = bpy.data.images.load(str(path))
+    image.colorspace_settings.name = "Non-Color"
+    texel = (1 / 64, 1 / 32)  # the reference's; the shaders get theirs from the image
+    group = builder.ensure_pom_group(image, name="POM image normals", max_steps=16, refinement="secant",
+                                     refine_steps=2, normal_scheme=4)
+    shader_texel = builder.image_texel(image)
+    sockets = {"Min Steps": 8, "Texel U": shader_texel[0], "Texel V": shader_texel[1]}
+    material = _pom_material("image normals", group, sockets)
+    node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+    render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+    nodes = _plane("nodes", -1.2, material=material)
+    material, tree, emission = render.emission_material("osl image normals")
+    script = builder.osl_script_node(tree, image=image, name="POM image normals")
+    tree.links.new(tree.nodes.new("ShaderNodeUVMap").outputs["UV"], script.inputs["UV"])
+    for key, value in {"MinSteps": 8, "MaxSteps": 16, "Refinement": 3, "RefineSteps": 2, "NormalScheme": "4"}.items():
+        script.inputs[key].default_value = value
+    tree.links.new(script.outputs["TracedUV"], emission.inputs["Color"])
+    _frame_aovs(tree)
+    osl = _plane("osl", 1.2, material=material)
+    resolution = (64, 32)
+    camera = render.camera_ortho(scale=4.8, view_deg=40.0, azimuth_deg=230.0)
+    svm = render.render(aovs=dict(AOVS, nrm="COLOR"), resolution=resolution)
+    traced = render.render(osl=True, resolution=resolution)
+    tree.links.new(script.outputs["Normal"], emission.inputs["Color"])
+    osl_normal = render.render(osl=True, resolution=resolution)
+    sampler = core.bilinear_sampler(pixels)
+    for plane, image_uv, normal in ((nodes, svm.aovs["uv"], svm.aovs["nrm"]), (osl, traced.combined, osl_normal.combined)):
+        mask, uv0, view = _rays_for(plane, camera, svm, resolution)
+        rendered_uv = image_uv[mask][:, :2]
+        want = _assert_normals_match(plane.name, normal[mask][:, :3], rendered_uv, svm, mask,
+                                     lambda uv: core.hit_normal(sampler, uv, scheme=4, texel=texel))
+        square = _world(core.hit_normal(sampler, rendered_uv, scheme=4), svm, mask)  # the old 1/256 both ways
+        assert np.percentile(core_normals.angle_deg(square, want), 50) > 1.0
+
+
 def test_scene_units_respect_object_scale_in_nodes_and_osl():
     """Depth in scene units: a plane scaled (1.5, 0.75, 1) and mirrored in nothing but scale.
     The traced UV and the Normal (whose V slope needs depth / lv, not depth / lu) match numpy."""
@@ -430,27 +503,10 @@ def test_scene_units_respect_object_scale_in_nodes_and_osl():
         rendered_uv = image[mask][:, :2]
         _assert_uv_close(plane.name, rendered_uv, expected.uv, _near_ties(trace, uv0, view))
 
-        # the normal at the shader's own hit UV, turned into world space by the shading frame
-        t, n = svm.aovs["frame_t"][mask].astype(np.float64), svm.aovs["frame_n"][mask].astype(np.float64)
-        b = np.cross(n, t)
-
-        def world(local):
-            w = local[:, :1] * t + local[:, 1:2] * b + local[:, 2:] * n
-            return w / np.linalg.norm(w, axis=-1, keepdims=True)
-
-        def numpy_normal(uv, **options):
-            return world(core.hit_normal(core.demo_height, uv, scheme=4, depth=0.06, **options).astype(np.float64))
-
-        want = numpy_normal(rendered_uv, tile=tile)
-        angle = core_normals.angle_deg(normal[mask][:, :3], want)
-        wobble = np.zeros(len(want))  # how far the reference turns when the hit moves by ~1e-6
-        for du in ((2e-6, 0.0), (0.0, 2e-6), (-2e-6, -2e-6)):
-            nudged = numpy_normal((rendered_uv + np.array(du, np.float32)).astype(np.float32), tile=tile)
-            wobble = np.maximum(wobble, core_normals.angle_deg(nudged, want))
-        off = ~(angle <= 0.05)
-        assert not (off & (wobble < 0.02)).any(), f"{plane.name} normal: worst {angle[off & (wobble < 0.02)].max():.3g}°"
-        assert off.sum() <= max(1, 0.005 * len(off)), f"{plane.name} normal: {off.sum()} near-tie pixels"
-        one_length = world(core_normals.normal_at(core.demo_height, rendered_uv, scheme=4, strength=0.06 / tile[0]))
+        want = _assert_normals_match(plane.name, normal[mask][:, :3], rendered_uv, svm, mask,
+                                     lambda uv: core.hit_normal(core.demo_height, uv, scheme=4, depth=0.06, tile=tile))
+        one_length = _world(core_normals.normal_at(core.demo_height, rendered_uv, scheme=4, strength=0.06 / tile[0]),
+                            svm, mask)
         assert core_normals.angle_deg(one_length, want).max() > 1.0  # ignoring the V stretch would show
 
 
