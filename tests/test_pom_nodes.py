@@ -139,7 +139,8 @@ def _image(name, pixels, *, float_buffer):
 
 
 def _plane(name, x, *, y=0.0, material=None, size=SIZE):
-    plane = render.uv_plane(size=(size, size), name=name, location=(x, y, 0.0))
+    """A ``uv_plane`` of ``size`` (a number: square; or (width, height)) at (x, y, 0)."""
+    plane = render.uv_plane(size=size, name=name, location=(x, y, 0.0))
     if material is not None:
         plane.data.materials.append(material)
     return plane
@@ -173,10 +174,11 @@ def _frame_aovs(tree, uv_map="UVMap"):
 AOVS = {"uv": "COLOR", "h": "VALUE", "sh": "VALUE", "al": "VALUE", "d": "VALUE", "frame_t": "COLOR", "frame_n": "COLOR"}
 
 
-def _rays_for(plane, camera, result, resolution, *, mirror_u=False):
-    """(pixel mask, surface uv (n, 2), tangent-space view (n, 3)) in Blender's shading frame."""
+def _rays_for(plane, camera, result, resolution, *, mirror_u=False, size=(SIZE, SIZE)):
+    """(pixel mask, surface uv (n, 2), tangent-space view (n, 3)) in Blender's shading frame;
+    ``size``: the plane's mesh size (width, height)."""
     origins, direction, back = ortho_rays(camera, *resolution)
-    uv, covered, clear = plane_hits(origins, direction, plane, (SIZE, SIZE), mirror_u=mirror_u)
+    uv, covered, clear = plane_hits(origins, direction, plane, size, mirror_u=mirror_u)
     mask = covered & clear
     n = result.aovs["frame_n"][mask].astype(np.float64)
     t = result.aovs["frame_t"][mask].astype(np.float64)
@@ -531,6 +533,13 @@ def test_lod_fades_to_the_plain_uv_with_camera_depth():
 
 
 STIFF_CAMERA_DEG = 30.0  # the stiff-case camera looks 30° off vertical, from -Y
+STIFF_LIGHT = (0.3, -0.5, 0.4)  # world-space direction towards the light of the shadowed cases
+Z_CLAMP_DEG = 89.97  # view z = cos 89.97° ≈ 5.2e-4 < core.Z_MIN: the clamp of the view z holds
+Z_CLAMP_DEPTH = 0.002  # there: 2 UV units of parallax per unit of height (1/Z_MIN of the depth)
+STRETCH = 0.01  # object scale along V of the stretched plane: its tangent plane is squeezed 100:1
+STRETCH_MESH = (SIZE, 0.9 / STRETCH)  # a 1.8 × 90 mesh, 1.8 × 0.9 in the scene
+STRETCH_TILE = (SIZE, 0.9)  # scene length of one UV unit along U and V on it
+FLAT = ("depth 0", "constant 0", "constant 1")  # cases whose relief normal is the surface normal
 
 
 def _turn_edge_on(plane, view_deg):
@@ -548,8 +557,78 @@ def _view_angle_deg(plane, camera):
     return math.degrees(math.acos(max(-1.0, min(1.0, normal.dot(towards_eye)))))
 
 
+def _stiff_plane(name, index, columns, material, extra):
+    """The plane of one stiff case, placed in a grid; ``extra`` turns, stretches or strips it."""
+    column, row = index % columns, index // columns
+    x, y = (column - (columns - 1) / 2) * 2.0, (0.5 - row) * 2.0
+    plane = _plane(name, x, y=y, material=material, size=STRETCH_MESH if "stretch" in extra else SIZE)
+    if "view" in extra:
+        _turn_edge_on(plane, extra["view"])
+    if "stretch" in extra:
+        plane.scale = (1.0, STRETCH, 1.0)
+    if extra.get("no_uv"):
+        plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    return plane
+
+
+def _stiff_camera(scale):
+    return render.camera_ortho(scale=scale, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=2000.0)
+
+
+def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, depth, trace):
+    """One stiff case's pixels: finite; height, shadow and alpha in range; unit normals on the
+    outer side of the surface (the surface normal itself where the relief is flat); traced UVs
+    within this plane's own parallax reach; where the view reaches the z clamp and on the
+    stretched plane, traced UVs (and there normals) equal to numpy's.
+
+    ``out``: full images "uv", "nrm", "h", "sh", "al"; ``trace(uv, view, **options)``: the numpy
+    tracer with this case's options; ``depth``: its Depth.
+    """
+    from bumpkit.addon.core import normals as core_normals
+
+    stretched = "stretch" in extra
+    mask, uv0, view = _rays_for(plane, camera, frame, resolution, size=STRETCH_MESH if stretched else (SIZE, SIZE))
+    assert mask.sum() >= 8, f"{name}: {mask.sum()} pixels"
+    for key, image in out.items():
+        assert np.isfinite(image[mask]).all(), f"{name}: non-finite {key}"
+    uv, normal = out["uv"][mask][:, :2].astype(np.float64), out["nrm"][mask][:, :3]
+    h, sh, al = out["h"][mask], out["sh"][mask], out["al"][mask]
+    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1, name
+    assert np.isin(al, (0.0, 1.0)).all(), name
+    surface = frame.aovs["frame_n"][mask].astype(np.float64)
+    surface /= np.linalg.norm(surface, axis=-1, keepdims=True)
+    assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < 1e-3, f"{name}: normals not unit"
+    assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
+    if name in FLAT:
+        assert core_normals.angle_deg(normal, surface).max() < 0.05, f"{name}: a flat relief's normal is tilted"
+    if extra.get("no_uv"):
+        return  # no surface UV to hold the traced one to
+    tile = STRETCH_TILE if stretched else (1.0, 1.0)
+    offset = np.array(extra.get("uv_offset", (0.0, 0.0, 0.0))[:2])
+    reach = np.abs(core.parallax(view, depth, tile)).astype(np.float64)  # from height 1 down to 0
+    # float32 UVs near 1e5 lie 1/128 apart; rays from 2000 units away start ~1e-4 off
+    slack = 2e-2 if offset.any() else 5e-4 if "view" in extra else 1e-4
+    beyond = np.abs(uv - (uv0 + offset)) - (reach * 1.001 + slack)
+    assert beyond.max() <= 0, f"{name}: traced UV {beyond.max():.3g} beyond its parallax reach"
+    if "view" in extra:
+        clamped = view[:, 2] < core.Z_MIN
+        assert clamped.sum() >= 8, f"{name}: only {clamped.sum()} pixels see it beyond the z clamp"
+        assert (al[clamped] == 0).any()  # clamped rays leave the tile
+    else:
+        assert (al == 1).any(), name
+    if "view" in extra or stretched:
+        def traced(u, v):
+            return trace(u, v, tile=tile)
+
+        _assert_uv_close(name, uv, traced(uv0, view).uv, _near_ties(traced, uv0, view), tol=2e-4)
+    if stretched:
+        _assert_normals_match(name, normal, uv.astype(np.float32), frame, mask,
+                              lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile))
+
+
 def test_stiff_cases_render_finite_and_bounded(engine):
-    """Item 9 in one render: each case is its own plane and material."""
+    """The stiff cases in one render, each its own plane and material, each with the Normal
+    output: checked by :func:`_check_stiff_case`; a mesh without UV map too."""
     spike_pixels = np.zeros((32, 32), np.float32)
     spike_pixels[10, 21] = 1.0
     spike, _ = _image("spike", spike_pixels, float_buffer=True)
@@ -567,75 +646,73 @@ def test_stiff_cases_render_finite_and_bounded(engine):
 
         return ensure_group(f"constant {value}", {"value": value}, build)
 
-    full = dict(max_steps=8, refinement="secant", refine_steps=2, shadow_steps=3, clamp_uv=True)
+    full = dict(max_steps=8, refinement="secant", refine_steps=2, shadow_steps=3, clamp_uv=True, normal_scheme=4)
+    plain = dict(max_steps=8, refinement="pom", normal_scheme=4)
     cases = {
-        "89.9°": (demo, full, {}, dict(view=89.9)),
+        "z clamp": (demo, full, {"Depth": Z_CLAMP_DEPTH}, dict(view=Z_CLAMP_DEG)),
         "depth 0": (demo, full, {"Depth": 0.0}, {}),
         "depth 10x": (demo, full, {"Depth": 0.5}, {}),
         "constant 0": (constant(0.0), full, {}, {}),
         "constant 1": (constant(1.0), full, {}, {}),
         "spike": (spike, dict(full, interpolation="Closest"), {}, {}),
-        "1 step": (demo, dict(max_steps=1, refinement="binary", refine_steps=2), {"Min Steps": 1}, {}),
-        "uv 1e5": (demo, dict(max_steps=8, refinement="pom"), {}, dict(uv_offset=(1e5, 1e5, 0.0))),
-        "scale z 0.01": (demo, dict(max_steps=8, refinement="pom", depth_units="SCENE"),
-                         {"Tile Size U": SIZE, "Tile Size V": SIZE}, dict(scale=(1.0, 1.0, 0.01))),
-        "no uv map": (demo, dict(max_steps=8, refinement="pom", uv_map="Detail"), {}, dict(uv_map="Detail")),
+        "1 step": (demo, dict(max_steps=1, refinement="binary", refine_steps=2, normal_scheme=4), {"Min Steps": 1}, {}),
+        "uv 1e5": (demo, plain, {}, dict(uv_offset=(1e5, 1e5, 0.0))),
+        "stretch V": (demo, dict(plain, depth_units="SCENE"), {"Tile Size U": STRETCH_MESH[0],
+                                                              "Tile Size V": STRETCH_MESH[1]}, dict(stretch=True)),
+        "no uv map": (demo, dict(plain, uv_map=""), {}, dict(no_uv=True)),
     }
     if engine == "eevee":  # each material costs a shader compile: the GPU-sensitive half only
-        cases = {k: cases[k] for k in ("89.9°", "depth 10x", "constant 0", "uv 1e5", "no uv map")}
-    planes = {}
+        cases = {k: cases[k] for k in ("z clamp", "depth 10x", "constant 0", "uv 1e5", "stretch V", "no uv map")}
+    planes, groups = {}, {}
     for index, (name, (height, options, sockets, extra)) in enumerate(cases.items()):
         group = builder.ensure_pom_group(height, name=f"POM {name}", **options)
         sockets = dict(sockets)
         if options.get("shadow_steps"):
-            sockets["Light Direction"] = (0.3, -0.5, 0.4)
-        material = _pom_material(name, group, sockets, uv_offset=extra.get("uv_offset"), uv_map=extra.get("uv_map", "UVMap"))
-        column, row = index % 5, index // 5
-        plane = _plane(name, (column - 2) * 2.0, y=(0.5 - row) * 2.0, material=material)
-        if "view" in extra:
-            _turn_edge_on(plane, extra["view"])
-        if "scale" in extra:
-            plane.scale = extra["scale"]
-        planes[name] = plane
-    camera = render.camera_ortho(scale=10.0, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=600.0)
-    assert _view_angle_deg(planes["89.9°"], camera) == pytest.approx(89.9, abs=1e-3)
-    result = render.render(aovs=AOVS, engine=engine, resolution=(80, 32))
-    covered = result.alpha > 0
-    assert covered.sum() > 0.3 * covered.size
-    eye = np.array(camera.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0)))
-    shading_normal = result.aovs["frame_n"][covered]
-    seen = np.degrees(np.arccos(np.clip(shading_normal @ eye / np.linalg.norm(shading_normal, axis=-1), -1, 1)))
-    assert (np.abs(seen - 89.9) < 0.01).sum() >= 8  # pixels that do see a surface at 89.9° from its normal
-    for name, array in result.aovs.items():
-        assert np.isfinite(array).all(), f"{name}: non-finite pixels"
-    h, sh, al = result.aovs["h"][covered], result.aovs["sh"][covered], result.aovs["al"][covered]
-    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1
-    assert np.isin(al, (0.0, 1.0)).all() and (al == 1).any()
-    assert (al == 0).any()  # clamped rays at 89.9° and with the deep relief leave the tile
-    uv = result.aovs["uv"][covered][:, :2]
-    assert np.abs(uv).max() < 1e5 + 10  # the 1e5 offset plane, plus at most the parallax
+            sockets["Light Direction"] = STIFF_LIGHT
+        uv_map = options.get("uv_map", "UVMap")
+        material = _pom_material(name, group, sockets, uv_offset=extra.get("uv_offset"), uv_map=uv_map)
+        node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+        render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+        planes[name] = _stiff_plane(name, index, 5, material, extra)
+    camera = _stiff_camera(10.0)
+    assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
+    resolution = (80, 32)
+    result = render.render(aovs=dict(AOVS, nrm="COLOR"), engine=engine, resolution=resolution)
+    out = {key: result.aovs[key] for key in ("uv", "nrm", "h", "sh", "al")}
+    for name, (height, options, sockets, extra) in cases.items():
+        trace_options = {k: options[k] for k in ("max_steps", "refinement", "refine_steps", "clamp_uv") if k in options}
+
+        depth = sockets.get("Depth", 0.05)
+
+        def trace(u, v, **more):
+            return core.trace(core.demo_height, u, v, depth=depth, min_steps=8, **trace_options, **more)
+
+        _check_stiff_case(name, planes[name], extra, camera, result, resolution, out, depth=depth, trace=trace)
 
 
 def test_osl_stiff_cases_render_finite_and_bounded():
-    """Item 9 for the OSL script, one render per output (OSL has no AOVs)."""
+    """The stiff cases for the OSL script, one render per output (OSL has no AOVs), checked
+    like the node group's."""
     constant = "float bumpkit_height_function(point uv) {{ return {0}; }}"
     full = {"MaxSteps": 8, "Refinement": 3, "RefineSteps": 2, "ShadowSteps": 3, "ClampUV": 1,
-            "LightDirection": (0.3, -0.5, 0.4)}
+            "LightDirection": STIFF_LIGHT}
     cases = {
-        "89.9°": ("demo", full, dict(view=89.9)),
+        "z clamp": ("demo", dict(full, Depth=Z_CLAMP_DEPTH), dict(view=Z_CLAMP_DEG)),
         "depth 0": ("demo", dict(full, Depth=0.0), {}),
         "depth 10x": ("demo", dict(full, Depth=0.5), {}),
         "constant 0": (constant.format("0.0"), full, {}),
         "constant 1": (constant.format("1.0"), full, {}),
         "1 step": ("demo", {"MinSteps": 1, "MaxSteps": 1, "Refinement": 2, "RefineSteps": 2}, {}),
         "uv 1e5": ("demo", {"MaxSteps": 8}, dict(uv_offset=(1e5, 1e5, 0.0))),
-        "scale z 0.01": ("demo", {"MaxSteps": 8, "SceneUnits": 1}, dict(scale=(1.0, 1.0, 0.01))),
+        "stretch V": ("demo", {"MaxSteps": 8, "SceneUnits": 1}, dict(stretch=True)),
+        "no uv map": ("demo", {"MaxSteps": 8}, dict(no_uv=True)),
     }
     scripts, planes = [], {}
     for index, (name, (height, sockets, extra)) in enumerate(cases.items()):
         material, tree, emission = render.emission_material(f"osl {name}")
         script = builder.osl_script_node(tree, height, name=f"POM {name}")
         uvmap = tree.nodes.new("ShaderNodeUVMap")
+        uvmap.uv_map = "" if extra.get("no_uv") else "UVMap"
         uv = uvmap.outputs["UV"]
         if "uv_offset" in extra:
             add = tree.nodes.new("ShaderNodeVectorMath")
@@ -648,33 +725,30 @@ def test_osl_stiff_cases_render_finite_and_bounded():
         combine = tree.nodes.new("ShaderNodeCombineXYZ")
         for output, axis in (("Height", "X"), ("Shadow", "Y"), ("Alpha", "Z")):
             tree.links.new(script.outputs[output], combine.inputs[axis])
+        _frame_aovs(tree, "" if extra.get("no_uv") else "UVMap")
         scripts.append((tree, script, emission, combine))
-        column, row = index % 4, index // 4
-        plane = _plane(name, (column - 1.5) * 2.0, y=(0.5 - row) * 2.0, material=material)
-        if "view" in extra:
-            _turn_edge_on(plane, extra["view"])
-        if "scale" in extra:
-            plane.scale = extra["scale"]
-        planes[name] = plane
-    camera = render.camera_ortho(scale=8.0, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=600.0)
-    assert _view_angle_deg(planes["89.9°"], camera) == pytest.approx(89.9, abs=1e-3)
+        planes[name] = _stiff_plane(name, index, 5, material, extra)
+    camera = _stiff_camera(10.0)
+    assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
+    resolution = (80, 32)
+    frame = render.render(aovs=AOVS, resolution=resolution)
     images = {}
     for output in ("TracedUV", "values", "Normal"):
         for tree, script, emission, combine in scripts:
             source = combine.outputs[0] if output == "values" else script.outputs[output]
             tree.links.new(source, emission.inputs["Color"])
-        images[output] = render.render(osl=True, resolution=(64, 32))
-    covered = images["TracedUV"].alpha > 0
-    assert covered.sum() > 0.3 * covered.size
-    for output, result in images.items():
-        assert np.isfinite(result.combined).all(), f"{output}: non-finite pixels"
-    h, sh, al = (images["values"].rgb[covered][:, i] for i in range(3))
-    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1
-    assert np.isin(al, (0.0, 1.0)).all() and (al == 1).any() and (al == 0).any()
-    length = np.linalg.norm(images["Normal"].rgb[covered], axis=-1)
-    assert np.abs(length - 1).max() < 1e-3  # unit normals everywhere
-    uv = images["TracedUV"].rgb[covered][:, :2]
-    assert np.abs(uv).max() < 1e5 + 10
-    # the edge-on plane's own pixels: clamped rays leave the tile there
-    strip = images["TracedUV"].alpha[:16, :16] > 0
-    assert strip.any() and (images["values"].rgb[:16, :16][strip][:, 2] == 0).any()
+        images[output] = render.render(osl=True, resolution=resolution).rgb
+    values = images["values"]
+    out = {"uv": images["TracedUV"], "nrm": images["Normal"], "h": values[..., 0], "sh": values[..., 1],
+           "al": values[..., 2]}
+    for name, (height, sockets, extra) in cases.items():
+        options = {"max_steps": sockets.get("MaxSteps", 32), "min_steps": sockets.get("MinSteps", 8),
+                   "refinement": core.REFINEMENTS[sockets.get("Refinement", 1)],
+                   "refine_steps": sockets.get("RefineSteps", 4), "clamp_uv": bool(sockets.get("ClampUV", 0))}
+
+        depth = sockets.get("Depth", 0.05)
+
+        def trace(u, v, **more):
+            return core.trace(core.demo_height, u, v, depth=depth, **options, **more)
+
+        _check_stiff_case(name, planes[name], extra, camera, frame, resolution, out, depth=depth, trace=trace)
