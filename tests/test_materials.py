@@ -199,3 +199,23 @@ def test_normals_read_one_texel_of_the_height_image_and_follow_a_resized_one(add
     assert tuple(image.size) == (128, 16)
     material.bumpkit.parallax.max_steps = 9  # any change rebuilds the material and reads the size again
     assert _texel(material) == pytest.approx((1 / 128, 1 / 16), rel=1e-6)
+
+
+def test_a_mesh_without_uv_map_is_named_and_a_material_it_keeps_still_renders_lit(addon, engine):
+    """Applying to a mesh without UV map skips it with one line naming it and the fix; a mesh
+    that keeps the material after losing its UV map (or gets it by hand) renders lit, not black
+    and not NaN, near the brightness of the same material on a plane with UVs."""
+    with_uv = render.uv_plane(size=2.0, name="with", location=(-1.1, 0.0, 0.0))
+    without = render.uv_plane(size=2.0, name="without", location=(1.1, 0.0, 0.0))
+    without.data.uv_layers.remove(without.data.uv_layers[0])
+    material, problems = gen.apply([with_uv, without], "parallax", {"Max Steps": 8})
+    assert problems == ["'without' has no UV map: add one (UV > Unwrap) first"]
+    assert len(without.data.materials) == 0
+    without.data.materials.append(material)
+    render.camera_ortho(scale=4.4, view_deg=30.0, azimuth_deg=270.0)
+    render.sun((0.3, 0.4, -1.0), strength=3.0)
+    render.world_color((0.2, 0.2, 0.22))
+    result = render.render(exact=False, samples=4, engine=engine, resolution=(44, 20))
+    assert nonfinite_pixels(result.combined) == (0, 0)
+    lit_with, lit_without = result.rgb[:, :22].mean(), result.rgb[:, 22:].mean()
+    assert lit_without > 0.7 * lit_with and result.rgb[:, 24:42].min() > 0.05, (lit_with, lit_without)

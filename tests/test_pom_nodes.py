@@ -156,8 +156,16 @@ def _pom_material(name, group, sockets=None, *, uv_offset=None, uv_map="UVMap"):
         tree.links.new(add.outputs[0], node.inputs["UV"])
     for key, value in (sockets or {}).items():
         node.inputs[key].default_value = value
-    tree.links.new(node.outputs["UV"], emission.inputs["Color"])
-    for output, kind in (("UV", "uv"), ("Height", "h"), ("Shadow", "sh"), ("Alpha", "al"), ("Depth", "d")):
+    traced = node.outputs["UV"]
+    if uv_offset is not None:  # the traced UV back near the tile: EEVEE's half-float passes end at 65504
+        back = tree.nodes.new("ShaderNodeVectorMath")
+        back.operation = "SUBTRACT"
+        back.inputs[1].default_value = uv_offset
+        tree.links.new(traced, back.inputs[0])
+        traced = back.outputs[0]
+    tree.links.new(traced, emission.inputs["Color"])
+    render.aov_output(tree, traced, "uv")
+    for output, kind in (("Height", "h"), ("Shadow", "sh"), ("Alpha", "al"), ("Depth", "d")):
         render.aov_output(tree, node.outputs[output], kind)
     _frame_aovs(tree, uv_map if uv_map in ("UVMap", "Detail", "") else "UVMap")
     return material
@@ -180,11 +188,16 @@ def _rays_for(plane, camera, result, resolution, *, mirror_u=False, size=(SIZE, 
     origins, direction, back = ortho_rays(camera, *resolution)
     uv, covered, clear = plane_hits(origins, direction, plane, size, mirror_u=mirror_u)
     mask = covered & clear
+    return mask, uv[mask], _tangent_view(result, mask, back, mirror_u=mirror_u)
+
+
+def _tangent_view(result, mask, back, *, mirror_u=False):
+    """The unit vector ``back`` towards the eye in Blender's shading frame at the pixels ``mask`` (n, 3)."""
     n = result.aovs["frame_n"][mask].astype(np.float64)
     t = result.aovs["frame_t"][mask].astype(np.float64)
     b = np.cross(n, t) * (-1.0 if mirror_u else 1.0)  # a mirrored U: the bitangent keeps +V
     view = np.stack([(t * back).sum(-1), (b * back).sum(-1), (n * back).sum(-1)], -1)
-    return mask, uv[mask], view / np.linalg.norm(view, axis=-1, keepdims=True)
+    return view / np.linalg.norm(view, axis=-1, keepdims=True)
 
 
 def _near_ties(trace, uv0, view, key="uv", tol=5e-5):
@@ -452,7 +465,8 @@ def test_normals_of_a_non_square_height_image_match_numpy_in_nodes_and_osl(tmp_p
     tree.links.new(script.outputs["Normal"], emission.inputs["Color"])
     osl_normal = render.render(osl=True, resolution=resolution)
     sampler = core.bilinear_sampler(pixels)
-    for plane, image_uv, normal in ((nodes, svm.aovs["uv"], svm.aovs["nrm"]), (osl, traced.combined, osl_normal.combined)):
+    for plane, image_uv, normal in ((nodes, svm.aovs["uv"], svm.aovs["nrm"]),
+                                    (osl, traced.combined, osl_normal.combined)):
         mask, uv0, view = _rays_for(plane, camera, svm, resolution)
         rendered_uv = image_uv[mask][:, :2]
         want = _assert_normals_match(plane.name, normal[mask][:, :3], rendered_uv, svm, mask,
@@ -575,14 +589,16 @@ def _stiff_camera(scale):
     return render.camera_ortho(scale=scale, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=2000.0)
 
 
-def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, depth, trace):
+def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, depth, trace, half_float=False):
     """One stiff case's pixels: finite; height, shadow and alpha in range; unit normals on the
     outer side of the surface (the surface normal itself where the relief is flat); traced UVs
     within this plane's own parallax reach; where the view reaches the z clamp and on the
     stretched plane, traced UVs (and there normals) equal to numpy's.
 
-    ``out``: full images "uv", "nrm", "h", "sh", "al"; ``trace(uv, view, **options)``: the numpy
-    tracer with this case's options; ``depth``: its Depth.
+    ``out``: full images "uv" (minus the case's UV offset), "nrm", "h", "sh", "al";
+    ``trace(uv, view, **options)``: the numpy tracer with this case's options; ``depth``: its
+    Depth. ``half_float``: the render's passes hold half floats (EEVEE: 11 bits, so ~5e-4 of a
+    value; the z-clamp case, whose traced UVs reach 2, is then held to its reach only).
     """
     from bumpkit.addon.core import normals as core_normals
 
@@ -597,18 +613,20 @@ def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, dep
     assert np.isin(al, (0.0, 1.0)).all(), name
     surface = frame.aovs["frame_n"][mask].astype(np.float64)
     surface /= np.linalg.norm(surface, axis=-1, keepdims=True)
-    assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < 1e-3, f"{name}: normals not unit"
+    unit_tol, flat_tol_deg = (2e-3, 0.1) if half_float else (1e-3, 0.05)
+    assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < unit_tol, f"{name}: normals not unit"
     assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
     if name in FLAT:
-        assert core_normals.angle_deg(normal, surface).max() < 0.05, f"{name}: a flat relief's normal is tilted"
+        assert core_normals.angle_deg(normal, surface).max() < flat_tol_deg, f"{name}: a flat relief's normal is tilted"
     if extra.get("no_uv"):
         return  # no surface UV to hold the traced one to
     tile = STRETCH_TILE if stretched else (1.0, 1.0)
-    offset = np.array(extra.get("uv_offset", (0.0, 0.0, 0.0))[:2])
     reach = np.abs(core.parallax(view, depth, tile)).astype(np.float64)  # from height 1 down to 0
     # float32 UVs near 1e5 lie 1/128 apart; rays from 2000 units away start ~1e-4 off
-    slack = 2e-2 if offset.any() else 5e-4 if "view" in extra else 1e-4
-    beyond = np.abs(uv - (uv0 + offset)) - (reach * 1.001 + slack)
+    slack = 2e-2 if "uv_offset" in extra else 5e-4 if "view" in extra else 1e-4
+    if half_float:
+        slack = np.maximum(slack, 1e-3 * np.maximum(1.0, np.abs(uv)))
+    beyond = np.abs(uv - uv0) - (reach * 1.001 + slack)
     assert beyond.max() <= 0, f"{name}: traced UV {beyond.max():.3g} beyond its parallax reach"
     if "view" in extra:
         clamped = view[:, 2] < core.Z_MIN
@@ -616,14 +634,16 @@ def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, dep
         assert (al[clamped] == 0).any()  # clamped rays leave the tile
     else:
         assert (al == 1).any(), name
-    if "view" in extra or stretched:
+    if ("view" in extra and not half_float) or stretched:
         def traced(u, v):
             return trace(u, v, tile=tile)
 
-        _assert_uv_close(name, uv, traced(uv0, view).uv, _near_ties(traced, uv0, view), tol=2e-4)
+        _assert_uv_close(name, uv, traced(uv0, view).uv, _near_ties(traced, uv0, view),
+                         tol=1e-3 if half_float else 2e-4)
     if stretched:
         _assert_normals_match(name, normal, uv.astype(np.float32), frame, mask,
-                              lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile))
+                              lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile),
+                              tol_deg=0.5 if half_float else 0.05)  # half-float UVs: the reference is read ~1e-4 off
 
 
 def test_stiff_cases_render_finite_and_bounded(engine):
@@ -687,7 +707,8 @@ def test_stiff_cases_render_finite_and_bounded(engine):
         def trace(u, v, **more):
             return core.trace(core.demo_height, u, v, depth=depth, min_steps=8, **trace_options, **more)
 
-        _check_stiff_case(name, planes[name], extra, camera, result, resolution, out, depth=depth, trace=trace)
+        _check_stiff_case(name, planes[name], extra, camera, result, resolution, out, depth=depth, trace=trace,
+                          half_float=engine == "eevee")
 
 
 def test_osl_stiff_cases_render_finite_and_bounded():
@@ -725,8 +746,16 @@ def test_osl_stiff_cases_render_finite_and_bounded():
         combine = tree.nodes.new("ShaderNodeCombineXYZ")
         for output, axis in (("Height", "X"), ("Shadow", "Y"), ("Alpha", "Z")):
             tree.links.new(script.outputs[output], combine.inputs[axis])
+        traced = script.outputs["TracedUV"]
+        if "uv_offset" in extra:  # compared near the tile, as the node group's
+            back = tree.nodes.new("ShaderNodeVectorMath")
+            back.operation = "SUBTRACT"
+            back.inputs[1].default_value = extra["uv_offset"]
+            tree.links.new(traced, back.inputs[0])
+            traced = back.outputs[0]
         _frame_aovs(tree, "" if extra.get("no_uv") else "UVMap")
-        scripts.append((tree, script, emission, combine))
+        scripts.append((tree, {"TracedUV": traced, "values": combine.outputs[0], "Normal": script.outputs["Normal"]},
+                        emission))
         planes[name] = _stiff_plane(name, index, 5, material, extra)
     camera = _stiff_camera(10.0)
     assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
@@ -734,9 +763,8 @@ def test_osl_stiff_cases_render_finite_and_bounded():
     frame = render.render(aovs=AOVS, resolution=resolution)
     images = {}
     for output in ("TracedUV", "values", "Normal"):
-        for tree, script, emission, combine in scripts:
-            source = combine.outputs[0] if output == "values" else script.outputs[output]
-            tree.links.new(source, emission.inputs["Color"])
+        for tree, sources, emission in scripts:
+            tree.links.new(sources[output], emission.inputs["Color"])
         images[output] = render.render(osl=True, resolution=resolution).rgb
     values = images["values"]
     out = {"uv": images["TracedUV"], "nrm": images["Normal"], "h": values[..., 0], "sh": values[..., 1],
@@ -752,3 +780,107 @@ def test_osl_stiff_cases_render_finite_and_bounded():
             return core.trace(core.demo_height, u, v, depth=depth, **options, **more)
 
         _check_stiff_case(name, planes[name], extra, camera, frame, resolution, out, depth=depth, trace=trace)
+
+
+SLAB_HALF = 0.9  # half the edge of the slab's mesh, a cube; the object squeezes it to 1.8 × 1.8 × 0.018
+SLAB_SQUEEZE = 0.01
+SLAB_FACES = {  # visible face: (axis of its normal, its coordinate, the axes of U and V), object space
+    "top": (2, SLAB_HALF, 0, 1),
+    "front": (1, -SLAB_HALF, 0, 2),
+}
+
+
+def _slab(material):
+    """A thin object: a cube of edge 1.8 scaled (1, 1, 0.01), UVs 0..1 on every face (U along
+    +X on top and front, V along +Y on top and +Z on the front)."""
+    a = SLAB_HALF
+    corners = np.array([[x, y, z] for z in (-a, a) for y in (-a, a) for x in (-a, a)])  # index = x + 2y + 4z
+    faces = [[4, 5, 7, 6], [0, 1, 5, 4], [0, 2, 3, 1], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    slab = render.uv_mesh(corners, faces, np.stack([square] * 6), name="slab")
+    slab.data.polygons.foreach_set("use_smooth", np.zeros(6, bool))  # flat faces, flat shading frames
+    slab.scale = (1.0, 1.0, SLAB_SQUEEZE)
+    slab.data.materials.append(material)
+    return slab
+
+
+def _slab_rays(slab, camera, result, resolution, edge=1e-4):
+    """Per visible face of the slab: (pixel mask, surface uv (n, 2), tangent-space view (n, 3));
+    pixels within ``edge`` scene units of a face border are left out."""
+    origins, direction, back = ortho_rays(camera, *resolution)
+    m = np.array(slab.matrix_world, np.float64)
+    inverse = np.linalg.inv(m)
+    o = origins @ inverse[:3, :3].T + inverse[:3, 3]
+    d = inverse[:3, :3] @ direction
+    scale = np.linalg.norm(m[:3, :3], axis=0)  # scene length of one object unit along X, Y, Z
+    hits = {}
+    for name, (axis, level, u_axis, v_axis) in SLAB_FACES.items():
+        t = (level - o[..., axis]) / d[axis]
+        point = o + t[..., None] * d
+        inside_u, inside_v = (SLAB_HALF - np.abs(point[..., a]) for a in (u_axis, v_axis))
+        covered = np.minimum(inside_u, inside_v) >= 0
+        clear = np.minimum(inside_u * scale[u_axis], inside_v * scale[v_axis]) > edge
+        uv = np.stack([point[..., u_axis], point[..., v_axis]], -1) / (2 * SLAB_HALF) + 0.5
+        hits[name] = (t, covered, clear, uv)
+    nearest = np.minimum(*(np.where(h[1], h[0], np.inf) for h in hits.values()))
+    rays = {}
+    for name, (t, covered, clear, uv) in hits.items():
+        mask = covered & clear & (t == nearest)
+        rays[name] = (mask, uv[mask], _tangent_view(result, mask, back))
+    return rays
+
+
+def test_a_thin_object_seen_edge_on_traces_and_shades_like_numpy():
+    """A slab 0.018 thick, seen 10° above its plane: depth in scene units, so on its front face
+    (squeezed 100:1 by the object's scale along V) one UV unit spans 0.018 along V and 1.8 along
+    U; on its top, seen at 80°, 1.8 both ways. Traced UVs and normals equal numpy's on both
+    faces, in the node group and the OSL script; the normals are unit and face outwards."""
+    from bumpkit.addon.core import normals as core_normals
+
+    edge = 2 * SLAB_HALF
+    depth, tiles = 0.004, {"top": (edge, edge), "front": (edge, edge * SLAB_SQUEEZE)}
+    group = builder.ensure_pom_group(builder.demo_height_group(), name="POM slab", max_steps=16, refinement="secant",
+                                     refine_steps=2, depth_units="SCENE", normal_scheme=4)
+    sockets = {"Depth": depth, "Min Steps": 8, "Tile Size U": edge, "Tile Size V": edge}
+    material = _pom_material("slab", group, sockets)
+    node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+    render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+    slab = _slab(material)
+    camera = render.camera_ortho(scale=0.24, view_deg=80.0, azimuth_deg=270.0, target=(0.0, -SLAB_HALF, 0.0))
+    resolution = (96, 48)
+    svm = render.render(aovs=dict(AOVS, nrm="COLOR"), resolution=resolution)
+
+    material, tree, emission = render.emission_material("osl slab")
+    script = builder.osl_script_node(tree, "demo", name="POM slab")
+    tree.links.new(tree.nodes.new("ShaderNodeUVMap").outputs["UV"], script.inputs["UV"])
+    for key, value in {"Depth": depth, "SceneUnits": 1, "MinSteps": 8, "MaxSteps": 16, "Refinement": 3,
+                       "RefineSteps": 2, "NormalScheme": "4"}.items():
+        script.inputs[key].default_value = value
+    tree.links.new(script.outputs["TracedUV"], emission.inputs["Color"])
+    slab.data.materials[0] = material
+    traced = render.render(osl=True, resolution=resolution)
+    tree.links.new(script.outputs["Normal"], emission.inputs["Color"])
+    osl_normal = render.render(osl=True, resolution=resolution)
+
+    rays = _slab_rays(slab, camera, svm, resolution)
+    for backend, uv_image, normal_image in (("nodes", svm.aovs["uv"], svm.aovs["nrm"]),
+                                            ("osl", traced.combined, osl_normal.combined)):
+        for face, (mask, uv0, view) in rays.items():
+            name, tile = f"{backend} {face}", tiles[face]
+            assert mask.sum() >= 200, f"{name}: {mask.sum()} pixels"
+
+            def trace(u, v):
+                return core.trace(core.demo_height, u, v, depth=depth, tile=tile, min_steps=8, max_steps=16,
+                                  refinement="secant", refine_steps=2)
+
+            expected = trace(uv0, view)
+            rendered_uv = uv_image[mask][:, :2]
+            _assert_uv_close(name, rendered_uv, expected.uv, _near_ties(trace, uv0, view))
+            normal = normal_image[mask][:, :3]
+            surface = svm.aovs["frame_n"][mask]
+            assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < 1e-3, name
+            assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
+            _assert_normals_match(name, normal, rendered_uv, svm, mask,
+                                  lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile))
+        front = rays["front"][2]
+        assert np.abs(core.parallax(front, depth, tiles["front"])[:, 1]).max() > 0.02  # the squeeze does matter
