@@ -189,7 +189,7 @@ def test_normals_read_one_texel_of_the_height_image_and_follow_a_resized_one(add
     assert _texel(roughened) == pytest.approx((1 / 64, 1 / 32), rel=1e-6)
     roughened.bumpkit.roughened.height_image = None  # a heightmap made only of patches: baked at 512²
     assert _texel(roughened) == pytest.approx((1 / materials.PATCH_HEIGHTMAP_TEXELS,) * 2, rel=1e-6)
-    tree = bpy.data.materials.new("osl").node_tree
+    _, tree, _ = render.emission_material("osl")
     script = pom.osl_script_node(tree, image=image)
     assert (script.inputs["TexelU"].default_value, script.inputs["TexelV"].default_value) == \
         pytest.approx((1 / 64, 1 / 32), rel=1e-6)
