@@ -98,7 +98,7 @@ def _bounded(result, uv0, view, depth, reference=1.0):
 SPIKE = np.zeros((64, 64), np.float32)
 SPIKE[20, 41] = 1.0
 STIFF = {
-    "view 89.9°": dict(view_deg=89.9),
+    "view 89.97°, z clamped": dict(view_deg=89.97),
     "depth 0": dict(depth=0.0),
     "depth 10×": dict(depth=0.5),
     "constant 0": dict(height=lambda uv: np.zeros(len(uv), np.float32)),
@@ -106,7 +106,7 @@ STIFF = {
     "one-texel spike": dict(height=pom.closest_sampler(SPIKE)),
     "1 step": dict(min_steps=1, max_steps=1),
     "uv offset 1e5": dict(offset=1e5),
-    "mid-level 89.9°": dict(view_deg=89.9, reference=0.5),
+    "mid-level 89.97°, z clamped": dict(view_deg=89.97, reference=0.5),
 }
 
 
@@ -123,6 +123,9 @@ def test_stiff_cases_stay_finite_and_bounded(case, refinement):
     result = pom.trace(height, uv0, view, depth=depth, refinement=refinement, refine_steps=4,
                        light=np.array([0.3, 0.2, 0.9]), shadow_steps=4, **options)
     _bounded(result, uv0, view, depth, options.get("reference", 1.0))
+    if "z clamped" in case:  # view z = cos 89.97° ≈ 5.2e-4: the parallax is that of z = 1e-3, half the unclamped
+        assert (view[:, 2] < 1e-3).all()
+        assert np.abs(pom.parallax(view, depth)[:, 1]) == pytest.approx(depth * np.abs(view[:, 1]) / 1e-3, rel=1e-5)
     if case == "depth 0":
         assert np.array_equal(result.uv, uv0)
     if case == "constant 1":
@@ -206,3 +209,6 @@ def test_stiff_cases_stay_finite_and_bounded_with_halving_spare_stages(case):
     result = pom.trace(height, uv0, view, depth=depth, refinement="secant", refine_steps=2, spare_stages="halve",
                        light=np.array([0.3, 0.2, 0.9]), shadow_steps=4, **options)
     _bounded(result, uv0, view, depth, options.get("reference", 1.0))
+    if "z clamped" in case:  # view z = cos 89.97° ≈ 5.2e-4: the parallax is that of z = 1e-3, half the unclamped
+        assert (view[:, 2] < 1e-3).all()
+        assert np.abs(pom.parallax(view, depth)[:, 1]) == pytest.approx(depth * np.abs(view[:, 1]) / 1e-3, rel=1e-5)
