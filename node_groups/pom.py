@@ -40,9 +40,9 @@ from .graph import Graph, Param, add_param, add_socket, ensure_group
 GROUP_NAME = "Bumpkit POM"
 DEPTH_UNITS = ("UV", "SCENE")
 # Closest and Linear only: each has a numpy twin (core.closest_sampler, core.bilinear_sampler)
-# read alike by the node group and the OSL script. Cycles' Cubic (and Smart, which Cycles runs as
-# Cubic) is a B-spline that smooths the heights rather than passing through them, and the OSL
-# script would need a lookup of its own to match it in every Cycles version.
+# read alike by the node group and the OSL script. Cubic (and Smart, which Cycles and EEVEE both
+# run as Cubic) is a B-spline that smooths the heights rather than passing through them, and the
+# OSL script would need a lookup of its own to match it in every Cycles version.
 INTERPOLATIONS = ("Linear", "Closest")
 
 DEPTH = Param("Depth", 0.05, 0.0, 10.0, unit="UV units or scene units",
