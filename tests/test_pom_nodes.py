@@ -139,7 +139,8 @@ def _image(name, pixels, *, float_buffer):
 
 
 def _plane(name, x, *, y=0.0, material=None, size=SIZE):
-    plane = render.uv_plane(size=(size, size), name=name, location=(x, y, 0.0))
+    """A ``uv_plane`` of ``size`` (a number: square; or (width, height)) at (x, y, 0)."""
+    plane = render.uv_plane(size=size, name=name, location=(x, y, 0.0))
     if material is not None:
         plane.data.materials.append(material)
     return plane
@@ -155,8 +156,16 @@ def _pom_material(name, group, sockets=None, *, uv_offset=None, uv_map="UVMap"):
         tree.links.new(add.outputs[0], node.inputs["UV"])
     for key, value in (sockets or {}).items():
         node.inputs[key].default_value = value
-    tree.links.new(node.outputs["UV"], emission.inputs["Color"])
-    for output, kind in (("UV", "uv"), ("Height", "h"), ("Shadow", "sh"), ("Alpha", "al"), ("Depth", "d")):
+    traced = node.outputs["UV"]
+    if uv_offset is not None:  # the traced UV back near the tile: EEVEE's half-float passes end at 65504
+        back = tree.nodes.new("ShaderNodeVectorMath")
+        back.operation = "SUBTRACT"
+        back.inputs[1].default_value = uv_offset
+        tree.links.new(traced, back.inputs[0])
+        traced = back.outputs[0]
+    tree.links.new(traced, emission.inputs["Color"])
+    render.aov_output(tree, traced, "uv")
+    for output, kind in (("Height", "h"), ("Shadow", "sh"), ("Alpha", "al"), ("Depth", "d")):
         render.aov_output(tree, node.outputs[output], kind)
     _frame_aovs(tree, uv_map if uv_map in ("UVMap", "Detail", "") else "UVMap")
     return material
@@ -173,16 +182,22 @@ def _frame_aovs(tree, uv_map="UVMap"):
 AOVS = {"uv": "COLOR", "h": "VALUE", "sh": "VALUE", "al": "VALUE", "d": "VALUE", "frame_t": "COLOR", "frame_n": "COLOR"}
 
 
-def _rays_for(plane, camera, result, resolution, *, mirror_u=False):
-    """(pixel mask, surface uv (n, 2), tangent-space view (n, 3)) in Blender's shading frame."""
+def _rays_for(plane, camera, result, resolution, *, mirror_u=False, size=(SIZE, SIZE)):
+    """(pixel mask, surface uv (n, 2), tangent-space view (n, 3)) in Blender's shading frame;
+    ``size``: the plane's mesh size (width, height)."""
     origins, direction, back = ortho_rays(camera, *resolution)
-    uv, covered, clear = plane_hits(origins, direction, plane, (SIZE, SIZE), mirror_u=mirror_u)
+    uv, covered, clear = plane_hits(origins, direction, plane, size, mirror_u=mirror_u)
     mask = covered & clear
+    return mask, uv[mask], _tangent_view(result, mask, back, mirror_u=mirror_u)
+
+
+def _tangent_view(result, mask, back, *, mirror_u=False):
+    """The unit vector ``back`` towards the eye in Blender's shading frame at the pixels ``mask`` (n, 3)."""
     n = result.aovs["frame_n"][mask].astype(np.float64)
     t = result.aovs["frame_t"][mask].astype(np.float64)
     b = np.cross(n, t) * (-1.0 if mirror_u else 1.0)  # a mirrored U: the bitangent keeps +V
     view = np.stack([(t * back).sum(-1), (b * back).sum(-1), (n * back).sum(-1)], -1)
-    return mask, uv[mask], view / np.linalg.norm(view, axis=-1, keepdims=True)
+    return view / np.linalg.norm(view, axis=-1, keepdims=True)
 
 
 def _near_ties(trace, uv0, view, key="uv", tol=5e-5):
@@ -386,6 +401,80 @@ def test_an_empty_uv_map_name_follows_the_active_map_of_any_name():
         _assert_uv_close(f"{plane.name} active map", image[mask][:, :2], expected.uv, _near_ties(trace, uv0, view))
 
 
+def _world(local, frame, mask):
+    """Tangent-space vectors (N, 3) turned into unit world vectors by Blender's shading frame
+    (the frame AOVs of ``frame`` at the pixels ``mask``; unsigned bitangent N × T)."""
+    t, n = frame.aovs["frame_t"][mask].astype(np.float64), frame.aovs["frame_n"][mask].astype(np.float64)
+    w = local[:, :1] * t + local[:, 1:2] * np.cross(n, t) + local[:, 2:] * n
+    return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+
+def _assert_normals_match(name, rendered, rendered_uv, frame, mask, hit_normal, tol_deg=0.05):
+    """World normals ``rendered`` (N, 3) equal ``hit_normal(uv)`` (numpy, tangent space) at the
+    shader's own hit UVs, except on near-tie pixels where the reference itself turns when the
+    hit moves by ~1e-6 (at most 0.5 %); returns the reference (N, 3)."""
+    from bumpkit.addon.core import normals as core_normals
+
+    want = _world(hit_normal(rendered_uv).astype(np.float64), frame, mask)
+    angle = core_normals.angle_deg(rendered, want)
+    wobble = np.zeros(len(want))
+    for du in ((2e-6, 0.0), (0.0, 2e-6), (-2e-6, -2e-6)):
+        nudged = _world(hit_normal((rendered_uv + np.array(du, np.float32)).astype(np.float32)).astype(np.float64),
+                        frame, mask)
+        wobble = np.maximum(wobble, core_normals.angle_deg(nudged, want))
+    off = ~(angle <= tol_deg)
+    assert not (off & (wobble < 0.02)).any(), f"{name} normal: worst {angle[off & (wobble < 0.02)].max():.3g}°"
+    assert off.sum() <= max(1, 0.005 * len(off)), f"{name} normal: {off.sum()} near-tie pixels"
+    return want
+
+
+def test_normals_of_a_non_square_height_image_match_numpy_in_nodes_and_osl(tmp_path):
+    """A 64 × 32 height image: the normals' neighbours lie one texel apart along each axis
+    (1/64, 1/32, :func:`builder.image_texel`), in the node group and the OSL script alike."""
+    from bumpkit.addon.core import normals as core_normals
+    from bumpkit.addon.exr import write_exr
+
+    rng = np.random.default_rng(5)
+    pixels = (0.2 + 0.6 * np.kron(rng.random((4, 8)), np.ones((8, 8)))
+              + 0.2 * rng.random((32, 64))).astype(np.float32)
+    path = tmp_path / "height.exr"
+    write_exr(path, {"Y": pixels})
+    image = bpy.data.images.load(str(path))
+    image.colorspace_settings.name = "Non-Color"
+    texel = (1 / 64, 1 / 32)  # the reference's; the shaders get theirs from the image
+    group = builder.ensure_pom_group(image, name="POM image normals", max_steps=16, refinement="secant",
+                                     refine_steps=2, normal_scheme=4)
+    shader_texel = builder.image_texel(image)
+    sockets = {"Min Steps": 8, "Texel U": shader_texel[0], "Texel V": shader_texel[1]}
+    material = _pom_material("image normals", group, sockets)
+    node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+    render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+    nodes = _plane("nodes", -1.2, material=material)
+    material, tree, emission = render.emission_material("osl image normals")
+    script = builder.osl_script_node(tree, image=image, name="POM image normals")
+    tree.links.new(tree.nodes.new("ShaderNodeUVMap").outputs["UV"], script.inputs["UV"])
+    for key, value in {"MinSteps": 8, "MaxSteps": 16, "Refinement": 3, "RefineSteps": 2, "NormalScheme": "4"}.items():
+        script.inputs[key].default_value = value
+    tree.links.new(script.outputs["TracedUV"], emission.inputs["Color"])
+    _frame_aovs(tree)
+    osl = _plane("osl", 1.2, material=material)
+    resolution = (64, 32)
+    camera = render.camera_ortho(scale=4.8, view_deg=40.0, azimuth_deg=230.0)
+    svm = render.render(aovs=dict(AOVS, nrm="COLOR"), resolution=resolution)
+    traced = render.render(osl=True, resolution=resolution)
+    tree.links.new(script.outputs["Normal"], emission.inputs["Color"])
+    osl_normal = render.render(osl=True, resolution=resolution)
+    sampler = core.bilinear_sampler(pixels)
+    for plane, image_uv, normal in ((nodes, svm.aovs["uv"], svm.aovs["nrm"]),
+                                    (osl, traced.combined, osl_normal.combined)):
+        mask, uv0, view = _rays_for(plane, camera, svm, resolution)
+        rendered_uv = image_uv[mask][:, :2]
+        want = _assert_normals_match(plane.name, normal[mask][:, :3], rendered_uv, svm, mask,
+                                     lambda uv: core.hit_normal(sampler, uv, scheme=4, texel=texel))
+        square = _world(core.hit_normal(sampler, rendered_uv, scheme=4), svm, mask)  # the old 1/256 both ways
+        assert np.percentile(core_normals.angle_deg(square, want), 50) > 1.0
+
+
 def test_scene_units_respect_object_scale_in_nodes_and_osl():
     """Depth in scene units: a plane scaled (1.5, 0.75, 1) and mirrored in nothing but scale.
     The traced UV and the Normal (whose V slope needs depth / lv, not depth / lu) match numpy."""
@@ -430,27 +519,10 @@ def test_scene_units_respect_object_scale_in_nodes_and_osl():
         rendered_uv = image[mask][:, :2]
         _assert_uv_close(plane.name, rendered_uv, expected.uv, _near_ties(trace, uv0, view))
 
-        # the normal at the shader's own hit UV, turned into world space by the shading frame
-        t, n = svm.aovs["frame_t"][mask].astype(np.float64), svm.aovs["frame_n"][mask].astype(np.float64)
-        b = np.cross(n, t)
-
-        def world(local):
-            w = local[:, :1] * t + local[:, 1:2] * b + local[:, 2:] * n
-            return w / np.linalg.norm(w, axis=-1, keepdims=True)
-
-        def numpy_normal(uv, **options):
-            return world(core.hit_normal(core.demo_height, uv, scheme=4, depth=0.06, **options).astype(np.float64))
-
-        want = numpy_normal(rendered_uv, tile=tile)
-        angle = core_normals.angle_deg(normal[mask][:, :3], want)
-        wobble = np.zeros(len(want))  # how far the reference turns when the hit moves by ~1e-6
-        for du in ((2e-6, 0.0), (0.0, 2e-6), (-2e-6, -2e-6)):
-            nudged = numpy_normal((rendered_uv + np.array(du, np.float32)).astype(np.float32), tile=tile)
-            wobble = np.maximum(wobble, core_normals.angle_deg(nudged, want))
-        off = ~(angle <= 0.05)
-        assert not (off & (wobble < 0.02)).any(), f"{plane.name} normal: worst {angle[off & (wobble < 0.02)].max():.3g}°"
-        assert off.sum() <= max(1, 0.005 * len(off)), f"{plane.name} normal: {off.sum()} near-tie pixels"
-        one_length = world(core_normals.normal_at(core.demo_height, rendered_uv, scheme=4, strength=0.06 / tile[0]))
+        want = _assert_normals_match(plane.name, normal[mask][:, :3], rendered_uv, svm, mask,
+                                     lambda uv: core.hit_normal(core.demo_height, uv, scheme=4, depth=0.06, tile=tile))
+        one_length = _world(core_normals.normal_at(core.demo_height, rendered_uv, scheme=4, strength=0.06 / tile[0]),
+                            svm, mask)
         assert core_normals.angle_deg(one_length, want).max() > 1.0  # ignoring the V stretch would show
 
 
@@ -475,6 +547,13 @@ def test_lod_fades_to_the_plain_uv_with_camera_depth():
 
 
 STIFF_CAMERA_DEG = 30.0  # the stiff-case camera looks 30° off vertical, from -Y
+STIFF_LIGHT = (0.3, -0.5, 0.4)  # world-space direction towards the light of the shadowed cases
+Z_CLAMP_DEG = 89.97  # view z = cos 89.97° ≈ 5.2e-4 < core.Z_MIN: the clamp of the view z holds
+Z_CLAMP_DEPTH = 0.002  # there: 2 UV units of parallax per unit of height (1/Z_MIN of the depth)
+STRETCH = 0.01  # object scale along V of the stretched plane: its tangent plane is squeezed 100:1
+STRETCH_MESH = (SIZE, 0.9 / STRETCH)  # a 1.8 × 90 mesh, 1.8 × 0.9 in the scene
+STRETCH_TILE = (SIZE, 0.9)  # scene length of one UV unit along U and V on it
+FLAT = ("depth 0", "constant 0", "constant 1")  # cases whose relief normal is the surface normal
 
 
 def _turn_edge_on(plane, view_deg):
@@ -492,8 +571,84 @@ def _view_angle_deg(plane, camera):
     return math.degrees(math.acos(max(-1.0, min(1.0, normal.dot(towards_eye)))))
 
 
+def _stiff_plane(name, index, columns, material, extra):
+    """The plane of one stiff case, placed in a grid; ``extra`` turns, stretches or strips it."""
+    column, row = index % columns, index // columns
+    x, y = (column - (columns - 1) / 2) * 2.0, (0.5 - row) * 2.0
+    plane = _plane(name, x, y=y, material=material, size=STRETCH_MESH if "stretch" in extra else SIZE)
+    if "view" in extra:
+        _turn_edge_on(plane, extra["view"])
+    if "stretch" in extra:
+        plane.scale = (1.0, STRETCH, 1.0)
+    if extra.get("no_uv"):
+        plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    return plane
+
+
+def _stiff_camera(scale):
+    return render.camera_ortho(scale=scale, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=2000.0)
+
+
+def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, depth, trace, half_float=False):
+    """One stiff case's pixels: finite; height, shadow and alpha in range; unit normals on the
+    outer side of the surface (the surface normal itself where the relief is flat); traced UVs
+    within this plane's own parallax reach; where the view reaches the z clamp and on the
+    stretched plane, traced UVs (and there normals) equal to numpy's.
+
+    ``out``: full images "uv" (minus the case's UV offset), "nrm", "h", "sh", "al";
+    ``trace(uv, view, **options)``: the numpy tracer with this case's options; ``depth``: its
+    Depth. ``half_float``: the render's passes hold half floats (EEVEE: 11 bits, so ~5e-4 of a
+    value; the z-clamp case, whose traced UVs reach 2, is then held to its reach only).
+    """
+    from bumpkit.addon.core import normals as core_normals
+
+    stretched = "stretch" in extra
+    mask, uv0, view = _rays_for(plane, camera, frame, resolution, size=STRETCH_MESH if stretched else (SIZE, SIZE))
+    assert mask.sum() >= 8, f"{name}: {mask.sum()} pixels"
+    for key, image in out.items():
+        assert np.isfinite(image[mask]).all(), f"{name}: non-finite {key}"
+    uv, normal = out["uv"][mask][:, :2].astype(np.float64), out["nrm"][mask][:, :3]
+    h, sh, al = out["h"][mask], out["sh"][mask], out["al"][mask]
+    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1, name
+    assert np.isin(al, (0.0, 1.0)).all(), name
+    surface = frame.aovs["frame_n"][mask].astype(np.float64)
+    surface /= np.linalg.norm(surface, axis=-1, keepdims=True)
+    unit_tol, flat_tol_deg = (2e-3, 0.1) if half_float else (1e-3, 0.05)
+    assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < unit_tol, f"{name}: normals not unit"
+    assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
+    if name in FLAT:
+        assert core_normals.angle_deg(normal, surface).max() < flat_tol_deg, f"{name}: a flat relief's normal is tilted"
+    if extra.get("no_uv"):
+        return  # no surface UV to hold the traced one to
+    tile = STRETCH_TILE if stretched else (1.0, 1.0)
+    reach = np.abs(core.parallax(view, depth, tile)).astype(np.float64)  # from height 1 down to 0
+    # float32 UVs near 1e5 lie 1/128 apart; rays from 2000 units away start ~1e-4 off
+    slack = 2e-2 if "uv_offset" in extra else 5e-4 if "view" in extra else 1e-4
+    if half_float:
+        slack = np.maximum(slack, 1e-3 * np.maximum(1.0, np.abs(uv)))
+    beyond = np.abs(uv - uv0) - (reach * 1.001 + slack)
+    assert beyond.max() <= 0, f"{name}: traced UV {beyond.max():.3g} beyond its parallax reach"
+    if "view" in extra:
+        clamped = view[:, 2] < core.Z_MIN
+        assert clamped.sum() >= 8, f"{name}: only {clamped.sum()} pixels see it beyond the z clamp"
+        assert (al[clamped] == 0).any()  # clamped rays leave the tile
+    else:
+        assert (al == 1).any(), name
+    if ("view" in extra and not half_float) or stretched:
+        def traced(u, v):
+            return trace(u, v, tile=tile)
+
+        _assert_uv_close(name, uv, traced(uv0, view).uv, _near_ties(traced, uv0, view),
+                         tol=1e-3 if half_float else 2e-4)
+    if stretched:
+        _assert_normals_match(name, normal, uv.astype(np.float32), frame, mask,
+                              lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile),
+                              tol_deg=0.5 if half_float else 0.05)  # half-float UVs: the reference is read ~1e-4 off
+
+
 def test_stiff_cases_render_finite_and_bounded(engine):
-    """Item 9 in one render: each case is its own plane and material."""
+    """The stiff cases in one render, each its own plane and material, each with the Normal
+    output: checked by :func:`_check_stiff_case`; a mesh without UV map too."""
     spike_pixels = np.zeros((32, 32), np.float32)
     spike_pixels[10, 21] = 1.0
     spike, _ = _image("spike", spike_pixels, float_buffer=True)
@@ -511,75 +666,74 @@ def test_stiff_cases_render_finite_and_bounded(engine):
 
         return ensure_group(f"constant {value}", {"value": value}, build)
 
-    full = dict(max_steps=8, refinement="secant", refine_steps=2, shadow_steps=3, clamp_uv=True)
+    full = dict(max_steps=8, refinement="secant", refine_steps=2, shadow_steps=3, clamp_uv=True, normal_scheme=4)
+    plain = dict(max_steps=8, refinement="pom", normal_scheme=4)
     cases = {
-        "89.9°": (demo, full, {}, dict(view=89.9)),
+        "z clamp": (demo, full, {"Depth": Z_CLAMP_DEPTH}, dict(view=Z_CLAMP_DEG)),
         "depth 0": (demo, full, {"Depth": 0.0}, {}),
         "depth 10x": (demo, full, {"Depth": 0.5}, {}),
         "constant 0": (constant(0.0), full, {}, {}),
         "constant 1": (constant(1.0), full, {}, {}),
         "spike": (spike, dict(full, interpolation="Closest"), {}, {}),
-        "1 step": (demo, dict(max_steps=1, refinement="binary", refine_steps=2), {"Min Steps": 1}, {}),
-        "uv 1e5": (demo, dict(max_steps=8, refinement="pom"), {}, dict(uv_offset=(1e5, 1e5, 0.0))),
-        "scale z 0.01": (demo, dict(max_steps=8, refinement="pom", depth_units="SCENE"),
-                         {"Tile Size U": SIZE, "Tile Size V": SIZE}, dict(scale=(1.0, 1.0, 0.01))),
-        "no uv map": (demo, dict(max_steps=8, refinement="pom", uv_map="Detail"), {}, dict(uv_map="Detail")),
+        "1 step": (demo, dict(max_steps=1, refinement="binary", refine_steps=2, normal_scheme=4), {"Min Steps": 1}, {}),
+        "uv 1e5": (demo, plain, {}, dict(uv_offset=(1e5, 1e5, 0.0))),
+        "stretch V": (demo, dict(plain, depth_units="SCENE"), {"Tile Size U": STRETCH_MESH[0],
+                                                              "Tile Size V": STRETCH_MESH[1]}, dict(stretch=True)),
+        "no uv map": (demo, dict(plain, uv_map=""), {}, dict(no_uv=True)),
     }
     if engine == "eevee":  # each material costs a shader compile: the GPU-sensitive half only
-        cases = {k: cases[k] for k in ("89.9°", "depth 10x", "constant 0", "uv 1e5", "no uv map")}
-    planes = {}
+        cases = {k: cases[k] for k in ("z clamp", "depth 10x", "constant 0", "uv 1e5", "stretch V", "no uv map")}
+    planes, groups = {}, {}
     for index, (name, (height, options, sockets, extra)) in enumerate(cases.items()):
         group = builder.ensure_pom_group(height, name=f"POM {name}", **options)
         sockets = dict(sockets)
         if options.get("shadow_steps"):
-            sockets["Light Direction"] = (0.3, -0.5, 0.4)
-        material = _pom_material(name, group, sockets, uv_offset=extra.get("uv_offset"), uv_map=extra.get("uv_map", "UVMap"))
-        column, row = index % 5, index // 5
-        plane = _plane(name, (column - 2) * 2.0, y=(0.5 - row) * 2.0, material=material)
-        if "view" in extra:
-            _turn_edge_on(plane, extra["view"])
-        if "scale" in extra:
-            plane.scale = extra["scale"]
-        planes[name] = plane
-    camera = render.camera_ortho(scale=10.0, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=600.0)
-    assert _view_angle_deg(planes["89.9°"], camera) == pytest.approx(89.9, abs=1e-3)
-    result = render.render(aovs=AOVS, engine=engine, resolution=(80, 32))
-    covered = result.alpha > 0
-    assert covered.sum() > 0.3 * covered.size
-    eye = np.array(camera.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0)))
-    shading_normal = result.aovs["frame_n"][covered]
-    seen = np.degrees(np.arccos(np.clip(shading_normal @ eye / np.linalg.norm(shading_normal, axis=-1), -1, 1)))
-    assert (np.abs(seen - 89.9) < 0.01).sum() >= 8  # pixels that do see a surface at 89.9° from its normal
-    for name, array in result.aovs.items():
-        assert np.isfinite(array).all(), f"{name}: non-finite pixels"
-    h, sh, al = result.aovs["h"][covered], result.aovs["sh"][covered], result.aovs["al"][covered]
-    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1
-    assert np.isin(al, (0.0, 1.0)).all() and (al == 1).any()
-    assert (al == 0).any()  # clamped rays at 89.9° and with the deep relief leave the tile
-    uv = result.aovs["uv"][covered][:, :2]
-    assert np.abs(uv).max() < 1e5 + 10  # the 1e5 offset plane, plus at most the parallax
+            sockets["Light Direction"] = STIFF_LIGHT
+        uv_map = options.get("uv_map", "UVMap")
+        material = _pom_material(name, group, sockets, uv_offset=extra.get("uv_offset"), uv_map=uv_map)
+        node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+        render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+        planes[name] = _stiff_plane(name, index, 5, material, extra)
+    camera = _stiff_camera(10.0)
+    assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
+    resolution = (80, 32)
+    result = render.render(aovs=dict(AOVS, nrm="COLOR"), engine=engine, resolution=resolution)
+    out = {key: result.aovs[key] for key in ("uv", "nrm", "h", "sh", "al")}
+    for name, (height, options, sockets, extra) in cases.items():
+        trace_options = {k: options[k] for k in ("max_steps", "refinement", "refine_steps", "clamp_uv") if k in options}
+
+        depth = sockets.get("Depth", 0.05)
+
+        def trace(u, v, **more):
+            return core.trace(core.demo_height, u, v, depth=depth, min_steps=8, **trace_options, **more)
+
+        _check_stiff_case(name, planes[name], extra, camera, result, resolution, out, depth=depth, trace=trace,
+                          half_float=engine == "eevee")
 
 
 def test_osl_stiff_cases_render_finite_and_bounded():
-    """Item 9 for the OSL script, one render per output (OSL has no AOVs)."""
+    """The stiff cases for the OSL script, one render per output (OSL has no AOVs), checked
+    like the node group's."""
     constant = "float bumpkit_height_function(point uv) {{ return {0}; }}"
     full = {"MaxSteps": 8, "Refinement": 3, "RefineSteps": 2, "ShadowSteps": 3, "ClampUV": 1,
-            "LightDirection": (0.3, -0.5, 0.4)}
+            "LightDirection": STIFF_LIGHT}
     cases = {
-        "89.9°": ("demo", full, dict(view=89.9)),
+        "z clamp": ("demo", dict(full, Depth=Z_CLAMP_DEPTH), dict(view=Z_CLAMP_DEG)),
         "depth 0": ("demo", dict(full, Depth=0.0), {}),
         "depth 10x": ("demo", dict(full, Depth=0.5), {}),
         "constant 0": (constant.format("0.0"), full, {}),
         "constant 1": (constant.format("1.0"), full, {}),
         "1 step": ("demo", {"MinSteps": 1, "MaxSteps": 1, "Refinement": 2, "RefineSteps": 2}, {}),
         "uv 1e5": ("demo", {"MaxSteps": 8}, dict(uv_offset=(1e5, 1e5, 0.0))),
-        "scale z 0.01": ("demo", {"MaxSteps": 8, "SceneUnits": 1}, dict(scale=(1.0, 1.0, 0.01))),
+        "stretch V": ("demo", {"MaxSteps": 8, "SceneUnits": 1}, dict(stretch=True)),
+        "no uv map": ("demo", {"MaxSteps": 8}, dict(no_uv=True)),
     }
     scripts, planes = [], {}
     for index, (name, (height, sockets, extra)) in enumerate(cases.items()):
         material, tree, emission = render.emission_material(f"osl {name}")
         script = builder.osl_script_node(tree, height, name=f"POM {name}")
         uvmap = tree.nodes.new("ShaderNodeUVMap")
+        uvmap.uv_map = "" if extra.get("no_uv") else "UVMap"
         uv = uvmap.outputs["UV"]
         if "uv_offset" in extra:
             add = tree.nodes.new("ShaderNodeVectorMath")
@@ -592,33 +746,141 @@ def test_osl_stiff_cases_render_finite_and_bounded():
         combine = tree.nodes.new("ShaderNodeCombineXYZ")
         for output, axis in (("Height", "X"), ("Shadow", "Y"), ("Alpha", "Z")):
             tree.links.new(script.outputs[output], combine.inputs[axis])
-        scripts.append((tree, script, emission, combine))
-        column, row = index % 4, index // 4
-        plane = _plane(name, (column - 1.5) * 2.0, y=(0.5 - row) * 2.0, material=material)
-        if "view" in extra:
-            _turn_edge_on(plane, extra["view"])
-        if "scale" in extra:
-            plane.scale = extra["scale"]
-        planes[name] = plane
-    camera = render.camera_ortho(scale=8.0, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=600.0)
-    assert _view_angle_deg(planes["89.9°"], camera) == pytest.approx(89.9, abs=1e-3)
+        traced = script.outputs["TracedUV"]
+        if "uv_offset" in extra:  # compared near the tile, as the node group's
+            back = tree.nodes.new("ShaderNodeVectorMath")
+            back.operation = "SUBTRACT"
+            back.inputs[1].default_value = extra["uv_offset"]
+            tree.links.new(traced, back.inputs[0])
+            traced = back.outputs[0]
+        _frame_aovs(tree, "" if extra.get("no_uv") else "UVMap")
+        scripts.append((tree, {"TracedUV": traced, "values": combine.outputs[0], "Normal": script.outputs["Normal"]},
+                        emission))
+        planes[name] = _stiff_plane(name, index, 5, material, extra)
+    camera = _stiff_camera(10.0)
+    assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
+    resolution = (80, 32)
+    frame = render.render(aovs=AOVS, resolution=resolution)
     images = {}
     for output in ("TracedUV", "values", "Normal"):
-        for tree, script, emission, combine in scripts:
-            source = combine.outputs[0] if output == "values" else script.outputs[output]
-            tree.links.new(source, emission.inputs["Color"])
-        images[output] = render.render(osl=True, resolution=(64, 32))
-    covered = images["TracedUV"].alpha > 0
-    assert covered.sum() > 0.3 * covered.size
-    for output, result in images.items():
-        assert np.isfinite(result.combined).all(), f"{output}: non-finite pixels"
-    h, sh, al = (images["values"].rgb[covered][:, i] for i in range(3))
-    assert h.min() >= 0 and h.max() <= 1 and sh.min() >= 0 and sh.max() <= 1
-    assert np.isin(al, (0.0, 1.0)).all() and (al == 1).any() and (al == 0).any()
-    length = np.linalg.norm(images["Normal"].rgb[covered], axis=-1)
-    assert np.abs(length - 1).max() < 1e-3  # unit normals everywhere
-    uv = images["TracedUV"].rgb[covered][:, :2]
-    assert np.abs(uv).max() < 1e5 + 10
-    # the edge-on plane's own pixels: clamped rays leave the tile there
-    strip = images["TracedUV"].alpha[:16, :16] > 0
-    assert strip.any() and (images["values"].rgb[:16, :16][strip][:, 2] == 0).any()
+        for tree, sources, emission in scripts:
+            tree.links.new(sources[output], emission.inputs["Color"])
+        images[output] = render.render(osl=True, resolution=resolution).rgb
+    values = images["values"]
+    out = {"uv": images["TracedUV"], "nrm": images["Normal"], "h": values[..., 0], "sh": values[..., 1],
+           "al": values[..., 2]}
+    for name, (height, sockets, extra) in cases.items():
+        options = {"max_steps": sockets.get("MaxSteps", 32), "min_steps": sockets.get("MinSteps", 8),
+                   "refinement": core.REFINEMENTS[sockets.get("Refinement", 1)],
+                   "refine_steps": sockets.get("RefineSteps", 4), "clamp_uv": bool(sockets.get("ClampUV", 0))}
+
+        depth = sockets.get("Depth", 0.05)
+
+        def trace(u, v, **more):
+            return core.trace(core.demo_height, u, v, depth=depth, **options, **more)
+
+        _check_stiff_case(name, planes[name], extra, camera, frame, resolution, out, depth=depth, trace=trace)
+
+
+SLAB_HALF = 0.9  # half the edge of the slab's mesh, a cube; the object squeezes it to 1.8 × 1.8 × 0.018
+SLAB_SQUEEZE = 0.01
+SLAB_FACES = {  # visible face: (axis of its normal, its coordinate, the axes of U and V), object space
+    "top": (2, SLAB_HALF, 0, 1),
+    "front": (1, -SLAB_HALF, 0, 2),
+}
+
+
+def _slab(material):
+    """A thin object: a cube of edge 1.8 scaled (1, 1, 0.01), UVs 0..1 on every face (U along
+    +X on top and front, V along +Y on top and +Z on the front)."""
+    a = SLAB_HALF
+    corners = np.array([[x, y, z] for z in (-a, a) for y in (-a, a) for x in (-a, a)])  # index = x + 2y + 4z
+    faces = [[4, 5, 7, 6], [0, 1, 5, 4], [0, 2, 3, 1], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    slab = render.uv_mesh(corners, faces, np.stack([square] * 6), name="slab")
+    slab.data.polygons.foreach_set("use_smooth", np.zeros(6, bool))  # flat faces, flat shading frames
+    slab.scale = (1.0, 1.0, SLAB_SQUEEZE)
+    slab.data.materials.append(material)
+    return slab
+
+
+def _slab_rays(slab, camera, result, resolution, edge=1e-4):
+    """Per visible face of the slab: (pixel mask, surface uv (n, 2), tangent-space view (n, 3));
+    pixels within ``edge`` scene units of a face border are left out."""
+    origins, direction, back = ortho_rays(camera, *resolution)
+    m = np.array(slab.matrix_world, np.float64)
+    inverse = np.linalg.inv(m)
+    o = origins @ inverse[:3, :3].T + inverse[:3, 3]
+    d = inverse[:3, :3] @ direction
+    scale = np.linalg.norm(m[:3, :3], axis=0)  # scene length of one object unit along X, Y, Z
+    hits = {}
+    for name, (axis, level, u_axis, v_axis) in SLAB_FACES.items():
+        t = (level - o[..., axis]) / d[axis]
+        point = o + t[..., None] * d
+        inside_u, inside_v = (SLAB_HALF - np.abs(point[..., a]) for a in (u_axis, v_axis))
+        covered = np.minimum(inside_u, inside_v) >= 0
+        clear = np.minimum(inside_u * scale[u_axis], inside_v * scale[v_axis]) > edge
+        uv = np.stack([point[..., u_axis], point[..., v_axis]], -1) / (2 * SLAB_HALF) + 0.5
+        hits[name] = (t, covered, clear, uv)
+    nearest = np.minimum(*(np.where(h[1], h[0], np.inf) for h in hits.values()))
+    rays = {}
+    for name, (t, covered, clear, uv) in hits.items():
+        mask = covered & clear & (t == nearest)
+        rays[name] = (mask, uv[mask], _tangent_view(result, mask, back))
+    return rays
+
+
+def test_a_thin_object_seen_edge_on_traces_and_shades_like_numpy():
+    """A slab 0.018 thick, seen 10° above its plane: depth in scene units, so on its front face
+    (squeezed 100:1 by the object's scale along V) one UV unit spans 0.018 along V and 1.8 along
+    U; on its top, seen at 80°, 1.8 both ways. Traced UVs and normals equal numpy's on both
+    faces, in the node group and the OSL script; the normals are unit and face outwards."""
+    from bumpkit.addon.core import normals as core_normals
+
+    edge = 2 * SLAB_HALF
+    depth, tiles = 0.004, {"top": (edge, edge), "front": (edge, edge * SLAB_SQUEEZE)}
+    group = builder.ensure_pom_group(builder.demo_height_group(), name="POM slab", max_steps=16, refinement="secant",
+                                     refine_steps=2, depth_units="SCENE", normal_scheme=4)
+    sockets = {"Depth": depth, "Min Steps": 8, "Tile Size U": edge, "Tile Size V": edge}
+    material = _pom_material("slab", group, sockets)
+    node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
+    render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
+    slab = _slab(material)
+    camera = render.camera_ortho(scale=0.24, view_deg=80.0, azimuth_deg=270.0, target=(0.0, -SLAB_HALF, 0.0))
+    resolution = (96, 48)
+    svm = render.render(aovs=dict(AOVS, nrm="COLOR"), resolution=resolution)
+
+    material, tree, emission = render.emission_material("osl slab")
+    script = builder.osl_script_node(tree, "demo", name="POM slab")
+    tree.links.new(tree.nodes.new("ShaderNodeUVMap").outputs["UV"], script.inputs["UV"])
+    for key, value in {"Depth": depth, "SceneUnits": 1, "MinSteps": 8, "MaxSteps": 16, "Refinement": 3,
+                       "RefineSteps": 2, "NormalScheme": "4"}.items():
+        script.inputs[key].default_value = value
+    tree.links.new(script.outputs["TracedUV"], emission.inputs["Color"])
+    slab.data.materials[0] = material
+    traced = render.render(osl=True, resolution=resolution)
+    tree.links.new(script.outputs["Normal"], emission.inputs["Color"])
+    osl_normal = render.render(osl=True, resolution=resolution)
+
+    rays = _slab_rays(slab, camera, svm, resolution)
+    for backend, uv_image, normal_image in (("nodes", svm.aovs["uv"], svm.aovs["nrm"]),
+                                            ("osl", traced.combined, osl_normal.combined)):
+        for face, (mask, uv0, view) in rays.items():
+            name, tile = f"{backend} {face}", tiles[face]
+            assert mask.sum() >= 200, f"{name}: {mask.sum()} pixels"
+
+            def trace(u, v):
+                return core.trace(core.demo_height, u, v, depth=depth, tile=tile, min_steps=8, max_steps=16,
+                                  refinement="secant", refine_steps=2)
+
+            expected = trace(uv0, view)
+            rendered_uv = uv_image[mask][:, :2]
+            _assert_uv_close(name, rendered_uv, expected.uv, _near_ties(trace, uv0, view))
+            normal = normal_image[mask][:, :3]
+            surface = svm.aovs["frame_n"][mask]
+            assert np.abs(np.linalg.norm(normal, axis=-1) - 1).max() < 1e-3, name
+            assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
+            _assert_normals_match(name, normal, rendered_uv, svm, mask,
+                                  lambda q: core.hit_normal(core.demo_height, q, scheme=4, depth=depth, tile=tile))
+        front = rays["front"][2]
+        assert np.abs(core.parallax(front, depth, tiles["front"])[:, 1]).max() > 0.02  # the squeeze does matter
