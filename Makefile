@@ -49,7 +49,7 @@ $(STAMP): pyproject.toml Makefile
 
 # wheels: the install test builds the extension zip, which bundles them
 test: setup wheels
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest tests $(PYTEST_ARGS)
 
 demo: setup
 	$(PY) -m bumpkit render $(EXAMPLES) --out-dir out --format png
@@ -86,4 +86,4 @@ bench: setup
 	@for technique in $(BENCHES); do $(PY) -m bumpkit bench $$technique --out bench/$$technique.json || exit 1; done
 
 clean:
-	rm -rf dist out wheels tests/failures .pytest_cache node_groups/assets
+	rm -rf dist out wheels tests/failures tests/.pytest_cache node_groups/assets

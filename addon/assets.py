@@ -48,20 +48,15 @@ def _library():
     return None
 
 
-_added = False
-
-
 def register():
     """Add the asset library if its folder was built and no library points there yet."""
-    global _added
     if (LIBRARY_DIR / BLEND_NAME).is_file() and _library() is None:
         bpy.context.preferences.filepaths.asset_libraries.new(name=LIBRARY_NAME, directory=str(LIBRARY_DIR))
-        _added = True
 
 
 def unregister():
-    global _added
+    """Remove the library that points into this extension, also one added in an earlier session
+    and read back from the saved preferences (its folder goes with the extension)."""
     library = _library()
-    if _added and library is not None:
+    if library is not None:
         bpy.context.preferences.filepaths.asset_libraries.remove(library)
-    _added = False

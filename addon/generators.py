@@ -280,28 +280,33 @@ def _on_change(settings, _context):
 # removing what nothing uses
 
 
-def remove_unused():
+def remove_unused(*, keep_fake_users=True):
     """Delete Bumpkit node groups, texts and images that nothing uses; returns the count by kind.
 
-    Runs before every save while the add-on is enabled, so files keep only what their
-    materials use (Blender drops other orphans on save itself, but keeps texts).
+    Called by the "Remove Unused Bumpkit Data" operator (after a confirmation) and by the
+    render driver on its own copy of a .blend file; saving never calls it. A node group or
+    image with Fake User stays unless ``keep_fake_users`` is false (the driver's copy). Texts
+    are Bumpkit's generated OSL sources, made again on every rebuild: Blender gives each new
+    text a fake user of its own, so a Bumpkit text goes when no script node uses it.
 
     Node groups go in rounds, since removing one can leave its nested groups unused.
     """
     removed = {"node_groups": 0, "texts": 0, "images": 0}
-    made_by_bumpkit = is_tagged
+
+    def unused(datablock, fake_user_counts):
+        users = datablock.users - (datablock.use_fake_user and not fake_user_counts)
+        return is_tagged(datablock) and users == 0 and datablock.library is None
+
     while True:
-        unused = [g for g in bpy.data.node_groups if made_by_bumpkit(g) and g.users == 0 and g.library is None]
-        if not unused:
+        groups = [g for g in bpy.data.node_groups if unused(g, keep_fake_users)]
+        if not groups:
             break
-        for group in unused:
+        for group in groups:
             bpy.data.node_groups.remove(group)
             removed["node_groups"] += 1
-    for kind in ("texts", "images"):
+    for kind, fake_user_counts in (("texts", False), ("images", keep_fake_users)):
         collection = getattr(bpy.data, kind)
-        # new texts carry a fake user of Blender's own; a Bumpkit text is used only by script nodes
-        for datablock in [d for d in collection
-                          if made_by_bumpkit(d) and d.users - d.use_fake_user == 0 and d.library is None]:
+        for datablock in [d for d in collection if unused(d, fake_user_counts)]:
             collection.remove(datablock)
             removed[kind] += 1
     return removed
@@ -341,13 +346,7 @@ def _is_light(_settings, obj):
     return obj.type == "LIGHT"
 
 
-@bpy.app.handlers.persistent
-def _leave_out_unused_on_save(*_args):
-    remove_unused()
-
-
 def register():
-    bpy.app.handlers.save_pre.append(_leave_out_unused_on_save)
     annotations = {
         "generator": bpy.props.StringProperty(name="Generator", description="The generator that made this material"),
         "backend": bpy.props.EnumProperty(name="Backend", items=BACKENDS, default="AUTO", update=_on_change,
@@ -371,8 +370,6 @@ def register():
 
 
 def unregister():
-    if _leave_out_unused_on_save in bpy.app.handlers.save_pre:
-        bpy.app.handlers.save_pre.remove(_leave_out_unused_on_save)
     del bpy.types.Material.bumpkit
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

@@ -17,9 +17,9 @@ import re
 import sys
 from pathlib import Path
 
-import bpy
-
 from .tags import tag
+
+# bpy is imported where it is used: the command line reads OSL_DIR without starting Blender.
 
 OSL_DIR = Path(__file__).resolve().parent.parent / "osl"
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
@@ -27,6 +27,8 @@ _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 
 def ensure_oslquery_path():
     """Append the wheel's bundled site-packages to ``sys.path`` when it exists and is missing."""
+    import bpy
+
     python_dir = bpy.utils.system_resource("PYTHON")
     if not python_dir:
         return None
@@ -86,6 +88,8 @@ def script_node(tree, source, *, name="OSL script", text_name=None):
     The text block is named ``text_name`` (default: ``name``) and is reused when it exists, so
     rebuilding a material does not pile up "….001" texts.
     """
+    import bpy
+
     ensure_oslquery_path()  # Cycles compiles as soon as a script is assigned
     text_name = text_name or name
     text = bpy.data.texts.get(text_name) or tag(bpy.data.texts.new(text_name), "osl")

@@ -21,7 +21,7 @@ from .core import patchmap as pm
 from .core.diamond_square import DEFAULT_ROUGHNESS
 from .core.normals import check_strength, parse_number
 from .exr import write_exr
-from .files import check_output_path
+from .files import check_output_path, temporary_next_to, write_error
 
 
 @dataclass(frozen=True)
@@ -117,16 +117,6 @@ def check_half_range(heights, param="--half"):
                          "the largest float16 value; write float32 instead or lower the amplitudes")
 
 
-def _temporary(path):
-    """A new empty file next to ``path`` (same suffix), with the mode a new file gets."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}", dir=path.parent)
-    os.close(fd)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600
-    return Path(tmp)
-
-
 def _backup(path):
     """A hard link to the existing file ``path`` (no copy) under a new hidden name next to it,
     or None if there is no such file or the file system cannot link."""
@@ -146,7 +136,8 @@ def write_all(paths, write):
     """Write several files as one: ``write(index, tmp)`` fills a temporary file for each path,
     and only when all are complete are they renamed into place, in one step.
 
-    On a failure while writing, the temporaries are removed and no path is touched. On a
+    On a failure while writing, the temporaries are removed and no path is touched (a write
+    failure comes out as a :class:`~.files.WriteError` naming the file). On a
     failure while renaming, the paths already renamed are put back as they were: an existing
     file is restored from a hard link taken before the renames (its old content, unchanged),
     a path that did not exist is removed. (Where the folder cannot hold hard links, an existing
@@ -155,16 +146,9 @@ def write_all(paths, write):
     paths = [Path(p) for p in paths]
     temporaries, backups, renamed = [], {}, []
     existed = {path: path.exists() for path in paths}
-    try:
-        for index, path in enumerate(paths):
-            temporaries.append(_temporary(path))
-            write(index, temporaries[-1])
-        for path in paths:
-            backups[path] = _backup(path)
-        for tmp, path in zip(temporaries, paths):
-            os.replace(tmp, path)
-            renamed.append(path)
-    except BaseException:
+    current = None  # the path being written, for the message of a failure
+
+    def put_back():
         for path in reversed(renamed):
             backup = backups.get(path)
             with contextlib.suppress(OSError):
@@ -173,6 +157,24 @@ def write_all(paths, write):
                     backups[path] = None
                 elif not existed[path]:
                     os.unlink(path)
+
+    try:
+        for index, path in enumerate(paths):
+            current = path
+            temporaries.append(temporary_next_to(path))
+            write(index, temporaries[-1])
+        for path in paths:
+            current = path
+            backups[path] = _backup(path)
+        for tmp, path in zip(temporaries, paths):
+            current = path
+            os.replace(tmp, path)
+            renamed.append(path)
+    except OSError as error:
+        put_back()
+        raise write_error(current, error) from error
+    except BaseException:
+        put_back()
         raise
     finally:
         for leftover in (*temporaries, *(b for b in backups.values() if b is not None)):

@@ -75,5 +75,35 @@ bpy.ops.preferences.addon_disable(module=MODULE)
 report["left_after_second_disable"] = diff(before, snapshot())
 report["disabled"] = MODULE not in bpy.context.preferences.addons
 report["alias_after_disable"] = "bumpkit" in sys.modules
+
+
+def restart():
+    """What a new session sees: the saved preferences read back, every add-on disabled and enabled
+    again around that (the add-on's module state does not carry its own memory over)."""
+    bpy.ops.wm.save_userpref()
+    bpy.ops.wm.read_userpref()
+
+
+def libraries():
+    return sorted(lib.name for lib in bpy.context.preferences.filepaths.asset_libraries)
+
+
+bpy.ops.preferences.addon_enable(module=MODULE)
+restart()
+report["enabled_after_restart"] = MODULE in bpy.context.preferences.addons
+report["libraries_after_restart"] = libraries()
+bpy.ops.preferences.addon_disable(module=MODULE)
+report["libraries_after_restart_and_disable"] = libraries()
+restart()  # and what the saved preferences hold
+report["libraries_saved_after_disable"] = libraries()
+bpy.ops.preferences.addon_enable(module=MODULE)
+restart()
+installed = os.path.dirname(report["package_file"])  # <repository>/bumpkit
+bpy.ops.extensions.package_uninstall(repo_directory=os.path.dirname(installed), pkg_id="bumpkit")
+report["uninstalled"] = MODULE not in bpy.context.preferences.addons and not os.path.exists(installed)
+report["libraries_after_restart_and_uninstall"] = libraries()
+restart()
+report["libraries_saved_after_uninstall"] = libraries()
+report["libraries_before"] = before["asset_libraries"]
 print("BUMPKIT-INSTALL " + json.dumps(report))
 sys.modules[MODULE + ".addon.compat"].exit_bpy_module(0)

@@ -140,13 +140,20 @@ def test_remove_unused_deletes_only_orphans_made_by_bumpkit(addon):
     orphan_outer.nodes[0].node_tree = orphan_inner
     tag(bpy.data.texts.new("orphan.osl"), "osl")
     tag(bpy.data.images.new("orphan bake", 4, 4, float_buffer=True), "patchmap")
+    kept_bake = tag(bpy.data.images.new("kept bake", 4, 4, float_buffer=True), "patchmap")
+    kept_bake.use_fake_user = True  # the artist keeps it
+    kept_group = ensure_group("Kept Group", {"k": 3}, lambda t: None)
+    kept_group.use_fake_user = True
     bpy.data.node_groups.new("User Group", "ShaderNodeTree")  # not Bumpkit's: kept
     bpy.data.texts.new("notes.txt")
     before = (len(bpy.data.node_groups), len(bpy.data.texts), len(bpy.data.images), len(bpy.data.materials))
     assert gen.remove_unused() == {"node_groups": 2, "texts": 1, "images": 1}
     after = (len(bpy.data.node_groups), len(bpy.data.texts), len(bpy.data.images), len(bpy.data.materials))
     assert after == (before[0] - 2, before[1] - 1, before[2] - 1, before[3])
-    assert {g.name for g in bpy.data.node_groups} == {"User Group"}
+    assert {g.name for g in bpy.data.node_groups} == {"User Group", "Kept Group"}
+    assert "kept bake" in bpy.data.images
+    # the render driver's copy of a file: Fake User keeps nothing there
+    assert gen.remove_unused(keep_fake_users=False) == {"node_groups": 1, "texts": 0, "images": 1}
 
 
 def test_operators_headless(addon):
@@ -159,7 +166,11 @@ def test_operators_headless(addon):
         assert bpy.ops.bumpkit.apply_generator(generator="test_tint") == {"FINISHED"}
     assert a.active_material == b.active_material and len(bpy.data.materials) == 1
     tag(bpy.data.texts.new("orphan.osl"), "osl")
-    assert bpy.ops.bumpkit.remove_unused() == {"FINISHED"}
+    # asks first (invoke_confirm); without a window Blender confirms by itself
+    from bumpkit.addon.ui.remove_unused import BUMPKIT_OT_remove_unused
+
+    assert "invoke" in vars(BUMPKIT_OT_remove_unused)
+    assert bpy.ops.bumpkit.remove_unused("INVOKE_DEFAULT") == {"FINISHED"}
     assert "orphan.osl" not in bpy.data.texts
 
 
@@ -195,13 +206,22 @@ def test_sidebar_polls_and_draws_in_both_editors(addon):
         assert ("operator", "bumpkit.remove_unused") in drawn_after
 
 
-def test_saving_leaves_out_unused_bumpkit_data(addon, tmp_path):
+def test_saving_keeps_every_bumpkit_datablock(addon, tmp_path):
+    """Saving removes nothing: not what has Fake User, not what is unused in this session."""
     plane("A")
     gen.apply([bpy.data.objects["A"]], "test_tint")
     tag(bpy.data.texts.new("stale.osl"), "osl")
-    bpy.data.texts.new("notes.txt")
+    kept = tag(bpy.data.images.new("kept bake", 4, 4, float_buffer=True), "normals")
+    kept.use_fake_user = True
+    tag(bpy.data.images.new("session bake", 4, 4, float_buffer=True), "patchmap")  # no user yet
+    group = ensure_group("Kept Group", {"k": 1}, lambda t: None)
+    group.use_fake_user = True
     path = tmp_path / "saved.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    with bpy.data.libraries.load(str(path)) as (source, _):
-        texts = set(source.texts)
-    assert texts == {"notes.txt"} and "Bumpkit Test Tint" in bpy.data.materials
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    assert {"kept bake", "session bake"} <= set(bpy.data.images.keys())  # the session keeps all
+    assert "stale.osl" in bpy.data.texts and "Kept Group" in bpy.data.node_groups
+    copy = tmp_path / "copy.blend"  # a file cannot be read as a library while it is open
+    bpy.ops.wm.save_as_mainfile(filepath=str(copy), copy=True)
+    with bpy.data.libraries.load(str(copy)) as (source, _):
+        saved = set(source.texts), set(source.images), set(source.node_groups)
+    assert "stale.osl" in saved[0] and "kept bake" in saved[1] and "Kept Group" in saved[2]

@@ -49,3 +49,10 @@ def test_installs_enables_and_disables_cleanly(package, tmp_path):
     assert report["left_after_first_disable"] == [] and report["left_after_second_disable"] == []
     # while enabled: its classes (operators, panels, menus), material properties and asset library
     assert {"classes", "properties", "asset_libraries"} <= set(report["registered_while_enabled"])
+    # after a restart (preferences saved and read back), disabling or uninstalling removes the
+    # asset library too, from the session and from the saved preferences
+    before = report["libraries_before"]
+    assert report["enabled_after_restart"] and report["libraries_after_restart"] == sorted([*before, "Bumpkit"])
+    assert report["libraries_after_restart_and_disable"] == report["libraries_saved_after_disable"] == before
+    assert report["uninstalled"]
+    assert report["libraries_after_restart_and_uninstall"] == report["libraries_saved_after_uninstall"] == before

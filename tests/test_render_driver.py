@@ -171,9 +171,7 @@ def test_scene_script_runs_under_a_blender_binary(tmp_path):
     command line on the bpy module, in Blender's order.
     """
     scene = _scene_script(tmp_path, "uv.py", UV_SCENE)
-    blender = tmp_path / "blender"
-    blender.write_text(f"#!/bin/sh\nexec {sys.executable} {ROOT / 'tests' / 'blender_cli.py'} \"$@\"\n")
-    blender.chmod(0o755)
+    blender = stand_in_blender(tmp_path)
     out = tmp_path / "uv.exr"
     render.render_file(scene, out, blender=blender, exact=True, resolution=(16, 16), aovs=["uv"], timeout=120)
     passes = read_render_passes(out)
@@ -184,6 +182,88 @@ def test_scene_script_runs_under_a_blender_binary(tmp_path):
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     render.render_file(blend, out, blender=blender, exact=True, aovs=["uv"], timeout=120)
     assert_image_close(read_render_passes(out)["uv"][..., :2], pixel_centre_uv(8, 8), name="blender-blend-uv",
+                       max_error=1e-6)
+
+
+def stand_in_blender(folder):
+    """An executable that runs Blender's command line on the bpy module (``tests/blender_cli.py``)
+    and leaves a mark in ``folder/blender-ran`` each time it runs."""
+    blender = folder / "blender"
+    blender.write_text(f"#!/bin/sh\necho ran >> '{folder / 'blender-ran'}'\n"
+                       f"exec {sys.executable} {ROOT / 'tests' / 'blender_cli.py'} \"$@\"\n")
+    blender.chmod(0o755)
+    return blender
+
+
+PLAIN_UV_SCRIPT = """
+import bpy
+for obj in list(bpy.data.objects):  # the start-up file's cube, light and camera
+    bpy.data.objects.remove(obj)
+bpy.ops.mesh.primitive_plane_add(size=2.0)
+material = bpy.data.materials.new("UV")
+if bpy.app.version < (5, 0, 0):
+    material.use_nodes = True
+nodes, links = material.node_tree.nodes, material.node_tree.links
+nodes.clear()
+emission = nodes.new("ShaderNodeEmission")
+links.new(nodes.new("ShaderNodeTexCoord").outputs["UV"], emission.inputs["Color"])
+links.new(emission.outputs[0], nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+bpy.context.active_object.data.materials.append(material)
+camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+camera.data.type = "ORTHO"
+camera.data.ortho_scale = 2.0
+camera.location = (0.0, 0.0, 5.0)
+bpy.context.scene.collection.objects.link(camera)
+bpy.context.scene.camera = camera
+"""
+
+
+@pytest.mark.parametrize("through", ["bpy module", "Blender binary"])
+def test_a_plain_bpy_script_renders_the_scene_it_leaves(tmp_path, through):
+    """No build(), no scene_main: the script builds a scene with bpy alone."""
+    scene = tmp_path / "plain.py"
+    scene.write_text(PLAIN_UV_SCRIPT)
+    out = tmp_path / "plain.exr"
+    blender = stand_in_blender(tmp_path) if through == "Blender binary" else None
+    render.render_file(scene, out, blender=blender, exact=True, resolution=(16, 16), timeout=120)
+    combined = read_render_passes(out)["Combined"]
+    assert_image_close(combined[..., :2], pixel_centre_uv(16, 16), name=f"plain-script-{through}", max_error=1e-6)
+
+
+def test_a_failed_render_keeps_the_last_good_image(tmp_path):
+    scene = _scene_script(tmp_path, "uv.py", UV_SCENE)
+    out = tmp_path / "uv.exr"
+    render.render_file(scene, out, exact=True, resolution=(8, 8))
+    good = out.read_bytes()
+    scene.write_text(scene.read_text().replace("render.camera_ortho(scale=2.0)", 'raise RuntimeError("broken")'))
+    with pytest.raises(render.RenderError, match="uv.py: RuntimeError: broken"):
+        render.render_file(scene, out, exact=True, resolution=(8, 8))
+    assert out.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["uv.exr", "uv.py"]
+
+
+def test_blender_command_renders_with_the_running_blender(tmp_path):
+    """``blender --command bumpkit render``: inside Blender, ``sys.executable`` is its bundled
+    Python without bpy, so the workers must run ``bpy.app.binary_path``. The pip module leaves
+    that path empty (its workers run this Python); here, in a process of its own (the path
+    cannot be emptied again), it names a stand-in binary, through which the command handler
+    runs as in Blender, up to the binary itself."""
+    from bumpkit.addon.render.batch import blender_binary
+
+    assert bpy.app.binary_path == "" and blender_binary() is None  # the pip module: this Python
+    scene = _scene_script(tmp_path, "uv.py", UV_SCENE)
+    out = tmp_path / "uv.exr"
+    command = textwrap.dedent(f"""
+        import bpy
+        from bumpkit.addon import cli
+        from bumpkit.addon.compat import exit_bpy_module
+        bpy.app.binary_path = {str(stand_in_blender(tmp_path))!r}
+        exit_bpy_module(cli.blender_command(["render", {str(scene)!r}, "--out", {str(out)!r}, "--exact",
+                                             "--resolution", "8x8", "--aov", "uv"]))
+        """)
+    run = subprocess.run([sys.executable, "-c", command], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "blender-ran").read_text() == "ran\n"  # the worker was the binary
+    assert_image_close(read_render_passes(out)["uv"][..., :2], pixel_centre_uv(8, 8), name="blender-command-uv",
                        max_error=1e-6)
 
 

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """``bumpkit render``: scene scripts rendered in fresh background processes."""
 
+import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -11,9 +13,10 @@ from .options import add_render_options, positive_float, positive_int, render_op
 def add_command(subparsers):
     parser = subparsers.add_parser(
         "render", help="render scene scripts or .blend files headlessly into EXR or PNG files",
-        description="Render scenes, each in a fresh background process. A scene script defines "
-                    "build(scene) and ends with render.scene_main(build); a .blend file renders its "
-                    "scene after unused Bumpkit data is left out.")
+        description="Render scenes, each in a fresh background process. A scene script is a plain "
+                    "bpy script (the scene it leaves is rendered) or defines build(scene) and ends with "
+                    "render.scene_main(build); a .blend file renders its scene after unused Bumpkit data "
+                    "is left out. An existing output is replaced only by a complete render.")
     parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene scripts (.py) or .blend files")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", help="output file for a single scene (.exr or .png)")
@@ -37,9 +40,21 @@ def run(args):
     else:
         outs = [Path(args.out_dir) / f"{Path(scene).stem}.{args.format}" for scene in args.scenes]
     options = render_options(args)
+    blender = check_blender(args.blender) if args.blender else None
     jobs = [Job(scene, str(out), options) for scene, out in zip(args.scenes, outs)]
-    results = render_batch(jobs, workers=args.jobs, timeout=args.timeout, blender=args.blender)
+    # one scene: its result line says it all; a batch shows its progress
+    results = render_batch(jobs, workers=args.jobs, timeout=args.timeout, blender=blender, progress=len(jobs) > 1)
     for result in results:
         print(f"error: {result.error}" if not result.ok else f"rendered {result.job.out}",
               file=sys.stderr if not result.ok else sys.stdout)
     return 0 if all(r.ok for r in results) else 1
+
+
+def check_blender(blender):
+    """The Blender binary ``--blender`` names (a path, or a command on ``PATH``), checked."""
+    found = shutil.which(blender)
+    if found is None:
+        if Path(blender).is_file() and not os.access(blender, os.X_OK):
+            raise ValueError(f"--blender={blender!r}: the file is not executable")
+        raise ValueError(f"--blender={blender!r}: no such file or command; give the path of a Blender binary")
+    return found

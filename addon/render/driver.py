@@ -13,8 +13,10 @@ import numpy as np
 
 from .. import compat
 from ..exr import read_render_passes
+from ..files import WriteError
 from .options import add_render_options, render_options
 
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk: the last 12 bytes of every PNG
 EXACT_FILTER_WIDTH = 0.01  # pixels: a pixel is then the shader at the pixel-centre ray
 AOV_TYPES = ("COLOR", "VALUE")
 
@@ -163,6 +165,39 @@ def _render_args(argv, prog):
     return parser.parse_args(argv)
 
 
+def _render_out(args, scene, what=""):
+    """Render ``scene`` into ``args.out`` and make sure the file is complete."""
+    seconds = render_to_file(args.out, scene, **render_options(args))
+    check_complete(args.out)
+    print(f"bumpkit: rendered {what}{args.out} in {seconds:.2f} s", file=sys.stderr)
+
+
+def check_complete(path):
+    """Raise :class:`~..files.WriteError` when the image file at ``path`` is cut short.
+
+    Blender's image writer reports success even when the disk fills up mid-file (its log
+    says "File output failed", the render operator still finishes), so the file is checked:
+    a PNG must end in its IEND chunk, an EXR must read back (with OpenEXR, when importable).
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".png":
+        with open(path, "rb") as stream:
+            stream.seek(max(path.stat().st_size - len(PNG_END), 0))
+            complete = stream.read() == PNG_END
+    else:
+        from ..exr import have_openexr, read_exr
+
+        if not have_openexr():
+            return
+        try:
+            read_exr(path)
+            complete = True
+        except Exception:  # a cut file fails in OpenEXR in several ways (RuntimeError, IndexError, ...)
+            complete = False
+    if not complete:
+        raise WriteError(path, "the image writer stopped before the end of the file (is the disk full?)")
+
+
 def scene_main(build, argv=None):
     """Entry point of a scene script: parse the arguments after ``--``, build, render, save.
 
@@ -175,18 +210,25 @@ def scene_main(build, argv=None):
     reset()
     scene = bpy.context.scene
     build(scene)
-    seconds = render_to_file(args.out, scene, **render_options(args))
-    print(f"bumpkit: rendered {args.out} in {seconds:.2f} s", file=sys.stderr)
+    _render_out(args, scene)
+
+
+def render_left_scene(argv=None):
+    """After a plain bpy scene script: render the scene it leaves into ``--out``, unless the
+    script wrote ``--out`` itself (as :func:`scene_main` does)."""
+    args = _render_args(argv, "scene.py")
+    if not Path(args.out).exists():
+        _render_out(args, bpy.context.scene, "the scene the script left into ")
 
 
 def blend_main(argv=None):
     """Render the open .blend file's scene: first drop the Bumpkit data nothing uses, so the
-    render prepares only what the scene's materials need (node groups, OSL texts, images)."""
+    render prepares only what the scene's materials need (node groups, OSL texts, images).
+    This runs on the worker's copy of the file; the file on disk stays as it is."""
     args = _render_args(argv, "scene.blend")
     from ..generators import remove_unused
 
-    removed = remove_unused()
+    removed = remove_unused(keep_fake_users=False)
     if any(removed.values()):
         print(f"bumpkit: left out unused {removed}", file=sys.stderr)
-    seconds = render_to_file(args.out, bpy.context.scene, **render_options(args))
-    print(f"bumpkit: rendered {args.out} in {seconds:.2f} s", file=sys.stderr)
+    _render_out(args, bpy.context.scene)

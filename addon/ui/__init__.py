@@ -8,7 +8,7 @@ panel; :func:`unregister` removes both in reverse. Features add their box to the
 
 import importlib
 
-_PARTS = (".bake_patchmap", ".bake_normals", ".generators", ".add_menu", ".panel")  # operators before the panel that calls them
+_PARTS = (".bake_patchmap", ".bake_normals", ".remove_unused", ".generators", ".add_menu", ".panel")  # operators before the panel that calls them
 
 
 def _parts():

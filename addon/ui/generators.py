@@ -1,14 +1,15 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Sidebar box "Materials": pick a generator, apply it to the selection, tweak it afterwards.
 
-Operators: ``bumpkit.apply_generator`` ("Apply to Selected") and ``bumpkit.remove_unused``
-("Remove Unused Bumpkit Data"). Both are REGISTER + UNDO.
+Operator: ``bumpkit.apply_generator`` ("Apply to Selected"), REGISTER + UNDO. The box also
+holds "Remove Unused Bumpkit Data" (``remove_unused.py``).
 """
 
 import bpy
 
 from .. import generators as gen
 from . import panel
+from .remove_unused import BUMPKIT_OT_remove_unused
 
 
 def _generator_items():
@@ -56,21 +57,6 @@ class BUMPKIT_OT_apply_generator(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class BUMPKIT_OT_remove_unused(bpy.types.Operator):
-    """Delete Bumpkit node groups, OSL texts and baked images that nothing uses"""
-
-    bl_idname = "bumpkit.remove_unused"
-    bl_label = "Remove Unused Bumpkit Data"
-    bl_options = {"REGISTER", "UNDO"}
-
-    def execute(self, context):
-        removed = gen.remove_unused()
-        total = sum(removed.values())
-        what = ", ".join(f"{n} {kind.replace('_', ' ')}" for kind, n in removed.items() if n) or "nothing"
-        self.report({"INFO"}, f"Removed {what}" if total else "No unused Bumpkit data")
-        return {"FINISHED"}
-
-
 def active_bumpkit_material(context):
     obj = context.active_object
     material = obj.active_material if obj is not None else None
@@ -104,7 +90,7 @@ def draw(layout, context):
     layout.operator(BUMPKIT_OT_remove_unused.bl_idname, icon="TRASH")
 
 
-CLASSES = (BUMPKIT_OT_apply_generator, BUMPKIT_OT_remove_unused)
+CLASSES = (BUMPKIT_OT_apply_generator,)
 
 
 def register():
