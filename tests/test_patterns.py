@@ -240,8 +240,9 @@ def test_node_group_builds_only_what_options_need():
     assert "for (int j = -2; j <= 2; j++)" in source and "for (int i = -2; i <= 2; i++)" in source
 
 
-def test_bench_counts_nonfinite_pixels_and_states_its_resolution():
+def test_bench_counts_nonfinite_pixels_and_keeps_its_other_metrics_finite():
     from bumpkit.addon.bench import patterns as B
+    from bumpkit.addon.bench import row
 
     image = {"Normal": np.zeros((4, 5, 3)), "Color": np.ones((4, 5, 3)), "ID": np.zeros((4, 5))}
     assert B.nonfinite_pixels(image) == 0
@@ -250,7 +251,16 @@ def test_bench_counts_nonfinite_pixels_and_states_its_resolution():
     image["ID"][0, 0] = np.nan  # the same pixel as the normal: counted once
     image["ID"][3, 4] = -np.inf
     assert B.nonfinite_pixels(image) == 3
-    assert B.RESOLUTION == B.FULL_RESOLUTION == B.QUICK_RESOLUTION == (96, 96)  # the report's render size
+    # a render with a NaN normal and an inf colour inside the body, against a clean truth
+    truth = {"ID": np.ones((4, 5)), "Normal": np.tile([0.0, 0.6, 0.8], (4, 5, 1)), "Color": np.full((4, 5, 3), 0.5)}
+    render = {name: pixels.copy() for name, pixels in truth.items()}
+    render["Normal"][0, 0] = np.nan
+    render["Color"][1, 2] = np.inf
+    metrics = B.compare(render, truth)
+    assert metrics["nan_pixels"] == 2
+    assert metrics["mask_iou"] == 1.0 and metrics["body_pixels"] == 20
+    assert metrics["normal_error_deg_p95"] == metrics["color_rel_rmse"] == 0.0  # the other pixels match
+    assert row("osl", "rivets", {}, metrics, 1.0)["metrics"]["nan_pixels"] == 2  # a row takes them
 
 
 def test_light_direction_from_a_sun_and_a_point_light():

@@ -297,19 +297,25 @@ def nonfinite_pixels(out):
 
 
 def compare(pattern_out, truth):
-    """The bench metrics of a pattern render (``ID``, ``Normal``, ``Color``) against the truth."""
+    """The bench metrics of a pattern render (``ID``, ``Normal``, ``Color``) against the truth.
+
+    Non-finite pixels of the render count in ``nan_pixels`` and are left out of the normal and
+    colour errors, which stay finite numbers (a bench row takes nothing else).
+    """
     ours = pattern_out["ID"] > 0.5
     theirs = truth["ID"] > 0.5
     union = (ours | theirs).sum()
     iou = float((ours & theirs).sum() / union) if union else 1.0
-    both = ours & theirs
+    both = ours & theirs & np.isfinite(pattern_out["Normal"]).all(-1)
     a = pattern_out["Normal"][both].astype(np.float64)
     b = truth["Normal"][both].astype(np.float64)
     cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-30)
     angles = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    color = pattern_out["Color"].astype(np.float64)
-    reference_color = truth["Color"].astype(np.float64)
-    rel = math.sqrt(np.mean((color - reference_color) ** 2)) / max(math.sqrt(np.mean(reference_color**2)), 1e-30)
+    finite_color = np.isfinite(pattern_out["Color"]).all(-1)
+    color = pattern_out["Color"][finite_color].astype(np.float64)
+    reference_color = truth["Color"][finite_color].astype(np.float64)
+    rel = (math.sqrt(np.mean((color - reference_color) ** 2)) / max(math.sqrt(np.mean(reference_color**2)), 1e-30)
+           if color.size else 0.0)
     return {"mask_iou": iou,
             "normal_error_deg_p95": float(np.percentile(angles, 95)) if angles.size else 0.0,
             "normal_error_deg_median": float(np.median(angles)) if angles.size else 0.0,
