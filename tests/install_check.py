@@ -88,6 +88,7 @@ def libraries():
     return sorted(lib.name for lib in bpy.context.preferences.filepaths.asset_libraries)
 
 
+exit_bpy_module = sys.modules[MODULE + ".addon.compat"].exit_bpy_module  # gone after the uninstall
 bpy.ops.preferences.addon_enable(module=MODULE)
 restart()
 report["enabled_after_restart"] = MODULE in bpy.context.preferences.addons
@@ -106,4 +107,4 @@ restart()
 report["libraries_saved_after_uninstall"] = libraries()
 report["libraries_before"] = before["asset_libraries"]
 print("BUMPKIT-INSTALL " + json.dumps(report))
-sys.modules[MODULE + ".addon.compat"].exit_bpy_module(0)
+exit_bpy_module(0)

@@ -308,9 +308,13 @@ def test_blend_file_renders_without_unused_bumpkit_data(tmp_path):
     if bpy.app.version < (5, 0, 0):
         orphan.use_nodes = True
     orphan.node_tree.nodes.new("ShaderNodeGroup").node_tree = ensure_group("Kept Group", {"n": 1}, lambda t: None)
+    # a baked image the artist keeps with Fake User: the driver's copy leaves it out, the file keeps it
+    tag(bpy.data.images.new("kept bake", 4, 4, float_buffer=True), "patchmap").use_fake_user = True
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    saved = blend.read_bytes()
     out = tmp_path / "scene.exr"
     result = render.render_file(blend, out, exact=True, aovs=["uv"], timeout=300)
-    assert "left out unused {'node_groups': 0, 'texts': 1, 'images': 0}" in result.log
+    assert "left out unused {'node_groups': 0, 'texts': 1, 'images': 1}" in result.log
+    assert blend.read_bytes() == saved
     assert_image_close(read_render_passes(out)["uv"][..., :2], pixel_centre_uv(16, 16), name="blend-uv", max_error=1e-6)

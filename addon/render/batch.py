@@ -72,8 +72,6 @@ except BaseException:
 exit_bpy_module(0)
 """
 _ERROR_LINE = re.compile(r"^([A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b.*|.*\berror: .*)$")
-
-
 _QUALIFIED = re.compile(r"^(?:[A-Za-z_]\w*\.)+(?=\w*(Error|Exception)\b)")
 
 
