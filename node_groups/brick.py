@@ -16,7 +16,11 @@ PARAMS = (
     Param("Bricks Y", 8.0, 1.0, 1e4, unit="rows per tile",
           description="row count along V; odd rows are shifted by half a brick"),
     Param("Mortar", 0.1, 0.0, 1.0, unit="share of the cell",
-          description="mortar width in each axis as a share of the cell (thesis: padding %/100)"),
+          description="mortar width in each axis as a share of the cell (thesis: padding %/100); "
+                      "with Equal Joints the bed joint's share of the row height"),
+    Param("Equal Joints", False, 0, 1, socket_type="NodeSocketBool",
+          description="head joints (between the bricks of a row) as wide as the bed joints (between rows) "
+                      "in UV units, instead of the same share of the cell"),
     Param("Mortar Depth", 0.5, 0.0, 1.0, unit="height units", description="mortar lies at 1 - depth"),
     Param("Bevel", 0.0, 0.0, 0.5, unit="UV units",
           description="width of the smooth (smoothstep) edge from mortar to brick top"),
@@ -24,14 +28,16 @@ PARAMS = (
     Param("Tilt", 0.1, 0.0, 1.0, unit="height units",
           description="largest height drop across a brick from its random tilt about both in-plane axes"),
     Param("Color Variance", 0.1, 0.0, 1.0, unit="per channel", description="largest random colour offset"),
-    Param("Seed", 0.0, -1e6, 1e6, description="seed of the per-brick random values"),
+    Param("Seed", 0, -1000000, 1000000, description="seed of the per-brick random values",
+          socket_type="NodeSocketInt"),
 )
 COLORS = (("Brick Color", (0.45, 0.16, 0.08)), ("Mortar Color", (0.55, 0.53, 0.5)))
 OUTPUTS = (("Height", "NodeSocketFloat"), ("Color", "NodeSocketColor"), ("ID", "NodeSocketFloat"),
            ("Local UV", "NodeSocketVector"), ("Mask", "NodeSocketFloat"))
 
 # group socket name → keyword of addon.core.brick.brick_field
-KEYWORDS = {"Bricks X": "bricks_x", "Bricks Y": "bricks_y", "Mortar": "mortar", "Mortar Depth": "mortar_depth",
+KEYWORDS = {"Bricks X": "bricks_x", "Bricks Y": "bricks_y", "Mortar": "mortar", "Equal Joints": "equal_joints",
+            "Mortar Depth": "mortar_depth",
             "Bevel": "bevel", "Height Variance": "height_variance", "Tilt": "tilt",
             "Color Variance": "color_variance", "Seed": "seed", "Brick Color": "brick_color",
             "Mortar Color": "mortar_color"}
@@ -45,7 +51,9 @@ def _values(values):
 
     check_params(**values)
     full = {**DEFAULTS, **values}
-    return {k: (tuple(float(c) for c in v) if isinstance(v, (tuple, list)) else float(v)) for k, v in full.items()}
+    kinds = {"seed": int, "equal_joints": bool}  # the socket types of PARAMS
+    return {k: (tuple(float(c) for c in v) if isinstance(v, (tuple, list)) else kinds.get(k, float)(v))
+            for k, v in full.items()}
 
 
 def _white_noise(g, vector):
@@ -89,12 +97,15 @@ def build_brick(tree, values, height_only=False, color=True):
     col = column - n * g.greater(column, n - 0.5)
     brick_id = row * n + col
 
+    # the mortar's share of the cell along u and v (core.brick.mortar_shares)
+    equal = g.input("Equal Joints")
+    mx = mortar * (1.0 - equal) + g.min(mortar * cx / cy, 1.0) * equal
+    bx, by = 1.0 - mx, 1.0 - mortar
+
     # Listing 5: mask and local UV of bricks and mortar pieces
-    b = 1.0 - mortar
-    in_y = g.less(fy, b)
-    mask = g.less(fx, b) * in_y
-    bb = g.max(b, TINY)
-    brick_u, brick_v = fx / bb, fy / bb
+    in_y = g.less(fy, by)
+    mask = g.less(fx, bx) * in_y
+    brick_u, brick_v = fx / g.max(bx, TINY), fy / g.max(by, TINY)
     if height_only:
         # the height reads the local UV only on bricks (mask 1), where it is the brick's own:
         # the same numbers without the mortar pieces' nodes
@@ -102,9 +113,8 @@ def build_brick(tree, values, height_only=False, color=True):
     else:
         strip = 1.0 - in_y  # the mortar strip above the row
         not_mask = 1.0 - mask
-        mm = g.max(mortar, TINY)
-        side_u = (fx - b) / mm
-        strip_v = (fy - b) / mm
+        side_u = (fx - bx) / g.max(mx, TINY)
+        strip_v = (fy - by) / g.max(mortar, TINY)
         mortar_u = side_u * (1.0 - strip) + fx * strip
         mortar_v = brick_v * (1.0 - strip) + strip_v * strip
         lu = mortar_u * not_mask + brick_u * mask
@@ -120,8 +130,8 @@ def build_brick(tree, values, height_only=False, color=True):
     ramp = (g.abs(tx) * 0.5 - tx * (lu - 0.5)) + (g.abs(ty) * 0.5 - ty * (lv - 0.5))
     top = 1.0 - g.input("Height Variance") * r0 - g.input("Tilt") * 0.5 * ramp
     mortar_level = 1.0 - g.input("Mortar Depth")
-    dx = g.min(fx, b - fx) / cx
-    dy = g.min(fy, b - fy) / cy
+    dx = g.min(fx, bx - fx) / cx
+    dy = g.min(fy, by - fy) / cy
     t = g.math("DIVIDE", g.min(dx, dy), g.max(g.input("Bevel"), TINY_BEVEL), clamp=True)
     profile = t * t * (3.0 - t * 2.0)
     height = mortar_level + (mask * profile) * (top - mortar_level)
@@ -148,7 +158,7 @@ def brick_group(name="Bumpkit Brick", *, height_only=False, color=True, **values
     ``color=False`` leaves out the colour (Height, ID, Local UV, Mask remain).
     """
     checked = _values(values)
-    options = {"technique": "brick", "version": 1, "values": checked, "height_only": bool(height_only),
+    options = {"technique": "brick", "version": 2, "values": checked, "height_only": bool(height_only),
                "color": bool(color)}
     return ensure_group(name, options, lambda tree: build_brick(tree, checked, bool(height_only), bool(color)))
 

@@ -190,13 +190,17 @@ def _generator_build(material, values, backend, light):
 
 
 def _generators():
+    from dataclasses import replace
+
     from ..addon.generators import Generator
     from .brick import PARAMS
 
+    # joints of one width look like laid brick; the node group keeps the thesis' share per axis
+    sidebar_params = tuple(replace(p, default=True) if p.name == "Equal Joints" else p for p in PARAMS)
     return (Generator(key="brick_wall", label="Brick Wall",
                       description="Procedural brick traced with parallax occlusion mapping: per-brick colour, "
                                   "mortar colour and roughness, optional self-shadow",
-                      options=(*PARAMS, DEPTH, MIN_STEPS, MAX_STEPS, SHADOW_STEPS, BRICK_ROUGHNESS,
+                      options=(*sidebar_params, DEPTH, MIN_STEPS, MAX_STEPS, SHADOW_STEPS, BRICK_ROUGHNESS,
                                MORTAR_ROUGHNESS, TEXEL),
                       build=_generator_build, uses_light=True, icon="MOD_BUILD"),)
 

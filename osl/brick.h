@@ -29,18 +29,26 @@ void brick_cell(point uv, float bricks_x, float bricks_y,
     id = row * n + col;
 }
 
+// The mortar's share of the cell along u (mx) and v (my): Mortar in both, or with equal joints
+// the u share that makes head joints as wide as bed joints in UV units (core.brick.mortar_shares).
+void brick_mortar_shares(float mortar, float bricks_x, float bricks_y, float equal_joints,
+                         output float mx, output float my)
+{
+    mx = mortar * (1.0 - equal_joints) + min(mortar * bricks_x / bricks_y, 1.0) * equal_joints;
+    my = mortar;
+}
+
 // Listing 5: local UV in the brick, in the strip above the row and in the piece beside it.
-void brick_local_uv(float fx, float fy, float mortar, float mask,
+void brick_local_uv(float fx, float fy, float mx, float my, float mask,
                     output float lu, output float lv)
 {
-    float b = 1.0 - mortar;
-    float strip = 1.0 - (fy < b ? 1.0 : 0.0);
-    float bb = max(b, BRICK_TINY);
-    float mm = max(mortar, BRICK_TINY);
-    float brick_u = fx / bb;
-    float brick_v = fy / bb;
-    float side_u = (fx - b) / mm;
-    float strip_v = (fy - b) / mm;
+    float bx = 1.0 - mx;
+    float by = 1.0 - my;
+    float strip = 1.0 - (fy < by ? 1.0 : 0.0);
+    float brick_u = fx / max(bx, BRICK_TINY);
+    float brick_v = fy / max(by, BRICK_TINY);
+    float side_u = (fx - bx) / max(mx, BRICK_TINY);
+    float strip_v = (fy - by) / max(my, BRICK_TINY);
     float mortar_u = side_u * (1.0 - strip) + fx * strip;
     float mortar_v = brick_v * (1.0 - strip) + strip_v * strip;
     lu = mortar_u * (1.0 - mask) + brick_u * mask;
@@ -61,10 +69,10 @@ void brick_random(float id, float seed, output float r0, output float tx, output
 }
 
 // Smoothstep t^2 (3 - 2t) of the distance (UV units) to the nearest brick edge over the bevel.
-float brick_bevel(float fx, float fy, float b, float bricks_x, float bricks_y, float bevel)
+float brick_bevel(float fx, float fy, float bx, float by, float bricks_x, float bricks_y, float bevel)
 {
-    float dx = min(fx, b - fx) / bricks_x;
-    float dy = min(fy, b - fy) / bricks_y;
+    float dx = min(fx, bx - fx) / bricks_x;
+    float dy = min(fy, by - fy) / bricks_y;
     float t = clamp(min(dx, dy) / max(bevel, BRICK_TINY_BEVEL), 0.0, 1.0);
     return t * t * (3.0 - t * 2.0);
 }

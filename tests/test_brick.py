@@ -24,6 +24,8 @@ CASES = (
     dict(bricks_x=7, bricks_y=4, mortar=1.0),  # mortar 100 %
     dict(bricks_x=1000, bricks_y=1000, mortar=0.1, tilt=0.5, color_variance=0.5),  # extreme counts
     dict(bevel=0.02, seed=17),  # defaults otherwise
+    dict(bricks_x=4, bricks_y=10, mortar=0.08, bevel=0.004, tilt=0.2, seed=5, equal_joints=True),  # equal joints
+    dict(bricks_x=9, bricks_y=3, mortar=0.2, bevel=0.01, equal_joints=True),  # the head joint fills the cell
 )
 SIDE = 32  # pixels per case
 
@@ -35,10 +37,10 @@ def _attribute(tree, key):
     return node.outputs["Fac"]
 
 
-# parameters as three vector object attributes: EEVEE 4.2 reads no more than 8 object attributes
-# per material (a ninth read as 0), so nine floats travel as three triples
+# parameters as four vector object attributes: EEVEE 4.2 reads no more than 8 object attributes
+# per material (a ninth read as 0), so ten values travel as triples
 PACKS = {"bk_a": ("bricks_x", "bricks_y", "mortar"), "bk_b": ("mortar_depth", "bevel", "height_variance"),
-         "bk_c": ("tilt", "color_variance", "seed")}
+         "bk_c": ("tilt", "color_variance", "seed"), "bk_d": ("equal_joints",)}
 
 
 def _packed_attributes(tree):
@@ -56,7 +58,8 @@ def _packed_attributes(tree):
 
 def _set_attributes(obj, case):
     for name, keys in PACKS.items():
-        obj[name] = [float(case.get(key, core.DEFAULTS[key])) for key in keys]
+        values = [float(case.get(key, core.DEFAULTS[key])) for key in keys]
+        obj[name] = values + [0.0] * (3 - len(values))
 
 
 def _case_scene(cases, *, osl=False):
@@ -210,6 +213,36 @@ def test_osl_matches_reference():
         assert_image_close(_split(images["local_uv"], len(CASES))[i][..., :2], ref["local_uv"],
                            name=name + "-luv", max_error=3e-7)
         assert_image_close(_split(images["color"], len(CASES))[i], ref["color"], name=name + "-color", max_error=3e-7)
+
+
+def _mortar_runs(line):
+    """Lengths (pixels) of the mortar runs (mask 0) that have brick on both sides in a 1-D mask."""
+    edges = np.flatnonzero(np.diff(line.astype(int)))
+    return [int(b - a) for a, b in zip(edges[:-1], edges[1:]) if line[a] == 1 and line[a + 1] == 0]
+
+
+def test_equal_joints_have_one_width_in_scene_units():
+    """A 2 × 2 unit plane with the brick's mask rendered at 250 pixels per unit: with Equal Joints
+    the head joints (across a row) and the bed joints (between rows) are equally wide in scene
+    units; without, the head joint is bricks_y / bricks_x = 2.5 times the bed joint."""
+    widths = {}
+    resolution, size = 500, 2.0
+    for equal in (True, False):
+        render.reset()
+        material, tree, emission = render.emission_material("Joints")
+        node = brick_node(tree, brick_group(bricks_x=4, bricks_y=10, mortar=0.2, equal_joints=equal))
+        render.aov_output(tree, node.outputs["Mask"], "mask")
+        render.uv_plane(size=size).data.materials.append(material)
+        render.camera_ortho(scale=size)
+        mask = render.render(aovs={"mask": "VALUE"}, resolution=(resolution, resolution)).aovs["mask"] > 0.5
+        unit = size / resolution  # scene units per pixel
+        head = [run for row in mask if row.mean() > 0.5 for run in _mortar_runs(row)]  # rows through bricks
+        bed = [run for column in mask.T for run in _mortar_runs(column)]
+        widths[equal] = (np.median(head) * unit, np.median(bed) * unit)
+    head, bed = widths[True]
+    assert abs(bed - 0.2 / 10 * size) <= 1.01 * unit and abs(head - bed) <= 1.01 * unit, widths
+    head, bed = widths[False]
+    assert abs(head / bed - 2.5) < 0.2, widths
 
 
 # ------------------------------------------------------------------------------------------
@@ -373,6 +406,10 @@ def test_bad_parameters_are_refused_by_name():
             core.brick_field(np.zeros(1), np.zeros(1), tilt=value)
     with pytest.raises(ValueError, match=r"seed='x': allowed is a number"):
         brick_group(seed="x")
+    with pytest.raises(ValueError, match=r"seed=2\.5: allowed is a whole number"):
+        core.brick_field(np.zeros(1), np.zeros(1), seed=2.5)
+    with pytest.raises(ValueError, match=r"equal_joints=0\.5: allowed are False and True"):
+        brick_group(equal_joints=0.5)
     with pytest.raises(ValueError, match="brick_color"):
         brick_group(brick_color=(2, 0, 0))
     assert "Bumpkit Brick" not in bpy.data.node_groups  # nothing half-built

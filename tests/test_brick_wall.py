@@ -162,6 +162,15 @@ def test_brick_wall_generator_applies_and_follows_a_light():
         with pytest.raises(ValueError, match="Mortar=2"):
             gen.apply([plane], "brick_wall", {"Mortar": 2.0})
         assert trace.name in material.node_tree.nodes  # the failed apply changed nothing
+        # the sidebar's wall lays joints of one width by default, and its seed is a whole number
+        group = bpy.data.node_groups[f"{material.name} Brick"]
+        assert material.bumpkit.brick_wall.equal_joints is True
+        assert group.interface.items_tree["Equal Joints"].default_value is True
+        properties = material.bumpkit.brick_wall.bl_rna.properties
+        assert properties["seed"].type == "INT" and properties["equal_joints"].type == "BOOLEAN"
+        material.bumpkit.brick_wall.seed = 7
+        group = bpy.data.node_groups[f"{material.name} Brick"]  # rebuilt in place
+        assert group.interface.items_tree["Seed"].default_value == 7
     finally:
         bumpkit.unregister()
 

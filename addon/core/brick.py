@@ -3,7 +3,12 @@
 
 The tile spans UV 0..1 and holds ``bricks_x`` × ``bricks_y`` cells. A cell is a brick plus the
 mortar on its high-u side and its high-v side; ``mortar`` is the mortar's share of the cell in
-each axis (the thesis' padding percentage / 100). Every odd row (row 1, 3, …, counted from
+each axis (the thesis' padding percentage / 100), so the head joints (between the bricks of a
+row) are ``bricks_y / bricks_x`` times as wide as the bed joints (between rows) in UV units.
+With ``equal_joints`` both are ``mortar / bricks_y`` UV units wide: ``mortar`` is then the bed
+joint's share of the row height and the head joint takes the same width (at most the whole
+cell); on a UV map with one scale in u and v the joints are then equal in scene units too.
+Every odd row (row 1, 3, …, counted from
 v = 0) is shifted by half a cell towards -u.
 
 Per point the field gives the thesis' context channels:
@@ -47,7 +52,7 @@ TINY_BEVEL = F(1e-9)
 
 DEFAULTS = {
     "bricks_x": 4.0, "bricks_y": 8.0, "mortar": 0.1, "mortar_depth": 0.5, "bevel": 0.0,
-    "height_variance": 0.1, "tilt": 0.1, "color_variance": 0.1, "seed": 0.0,
+    "height_variance": 0.1, "tilt": 0.1, "color_variance": 0.1, "seed": 0, "equal_joints": False,
     "brick_color": (0.45, 0.16, 0.08), "mortar_color": (0.55, 0.53, 0.5),
 }
 
@@ -143,6 +148,10 @@ def check_params(**params):
             if rgb.shape != (3,) or not np.all((rgb >= 0) & (rgb <= 1)):
                 raise ValueError(f"{name}={value!r}: allowed is an RGB triple with components 0 to 1")
             continue
+        if name == "equal_joints":
+            if value not in (0, 1):  # also False, True, 0.0, 1.0
+                raise ValueError(f"{name}={value!r}: allowed are False and True")
+            continue
         if name not in ranges:
             raise ValueError(f"{name}: unknown brick parameter; allowed are {', '.join(DEFAULTS)}")
         lo, hi = ranges[name]
@@ -154,6 +163,20 @@ def check_params(**params):
             raise ValueError(f"{name}={value!r}: allowed is a number {lo:g} to {hi:g}") from None
         if not (np.isfinite(number) and lo <= number <= hi):
             raise ValueError(f"{name}={value!r}: allowed is {lo:g} to {hi:g}")
+        if name == "seed" and number != int(number):
+            raise ValueError(f"{name}={value!r}: allowed is a whole number {lo:g} to {hi:g}")
+
+
+def mortar_shares(mortar, bricks_x, bricks_y, equal_joints):
+    """The mortar's share of the cell along u and along v (float32 scalars or arrays).
+
+    Along v it is ``mortar``; along u it is ``mortar`` too, or with ``equal_joints`` (0 or 1)
+    ``min(mortar · bricks_x / bricks_y, 1)``, the share that makes the head joint as wide in UV
+    units as the bed joint. Mixed as ``a·(1 - e) + b·e``, exact for e = 0 and e = 1.
+    """
+    m, e = F(mortar), F(equal_joints)
+    equal = np.minimum(m * F(bricks_x) / F(bricks_y), F(1.0))
+    return m * (F(1.0) - e) + equal * e, m
 
 
 def brick_cells(u, v, bricks_x, bricks_y):
@@ -183,7 +206,8 @@ def brick_field(u, v, **params):
     """The brick field at UV points ``u``, ``v`` (float arrays of one shape, any range).
 
     ``params`` (see :data:`DEFAULTS`; units as in ``node_groups/brick.py`` PARAMS): bricks_x,
-    bricks_y (cells per tile), mortar (share of the cell, 0..1), mortar_depth (height units),
+    bricks_y (cells per tile), mortar (share of the cell, 0..1), equal_joints (head joints as
+    wide as bed joints, see the module docstring), mortar_depth (height units),
     bevel (UV units), height_variance, tilt (height units), color_variance (per channel), seed,
     brick_color, mortar_color (linear RGB).
 
@@ -194,18 +218,16 @@ def brick_field(u, v, **params):
     p = {**DEFAULTS, **params}
     fx, fy, row, col, brick_id = brick_cells(u, v, p["bricks_x"], p["bricks_y"])
     one = F(1.0)
-    b = one - F(p["mortar"])
-    m = F(p["mortar"])
-    in_x = (fx < b).astype(F)
-    in_y = (fy < b).astype(F)
+    mx, my = mortar_shares(p["mortar"], p["bricks_x"], p["bricks_y"], p["equal_joints"])
+    bx, by = one - mx, one - my  # the brick's share of the cell along u and v
+    in_x = (fx < bx).astype(F)
+    in_y = (fy < by).astype(F)
     mask = in_x * in_y
     strip = one - in_y  # the mortar strip above the row
 
-    bb = np.maximum(b, TINY)
-    mm = np.maximum(m, TINY)
-    brick_u, brick_v = fx / bb, fy / bb
-    side_u = (fx - b) / mm  # the piece beside the brick
-    strip_v = (fy - b) / mm
+    brick_u, brick_v = fx / np.maximum(bx, TINY), fy / np.maximum(by, TINY)
+    side_u = (fx - bx) / np.maximum(mx, TINY)  # the piece beside the brick
+    strip_v = (fy - by) / np.maximum(my, TINY)
     mortar_u = side_u * (one - strip) + fx * strip
     mortar_v = brick_v * (one - strip) + strip_v * strip
     lu = mortar_u * (one - mask) + brick_u * mask
@@ -217,8 +239,8 @@ def brick_field(u, v, **params):
     top = one - F(p["height_variance"]) * r0 - F(p["tilt"]) * half * ramp
     mortar_level = one - F(p["mortar_depth"])
 
-    dx = np.minimum(fx, b - fx) / F(p["bricks_x"])
-    dy = np.minimum(fy, b - fy) / F(p["bricks_y"])
+    dx = np.minimum(fx, bx - fx) / F(p["bricks_x"])
+    dy = np.minimum(fy, by - fy) / F(p["bricks_y"])
     t = np.clip(np.minimum(dx, dy) / np.maximum(F(p["bevel"]), TINY_BEVEL), F(0.0), one)
     profile = t * t * (F(3.0) - F(2.0) * t)
     height = mortar_level + (mask * profile) * (top - mortar_level)
