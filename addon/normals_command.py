@@ -15,6 +15,7 @@ from .core import normals
 from .files import check_output_path
 
 HEIGHT_CHANNELS = ("Y", "R", "Z", "H", "height")
+NORMALS_SHARE = 0.8  # of a bake's progress; the EXR write takes the rest
 
 
 def add_command(subparsers):
@@ -92,11 +93,12 @@ def _read_with_blender(path):
 
 
 def bake(height, out, *, scheme=normals.DEFAULT_SCHEME, strength=1.0, texel_size=(1.0, 1.0), wrap=False,
-         encoding="signed", half=False, overwrite=False):
+         encoding="signed", half=False, overwrite=False, progress=None):
     """Bake the normal map of ``height`` ((H, W) array, row 0 at the top) into the EXR ``out``.
 
     Every parameter is checked before any work; the file appears only when complete. Returns
-    the normals (H, W, 3) as written.
+    the normals (H, W, 3) as written. ``progress(fraction, stage)`` (fraction 0 … 1, rising)
+    follows the work: "normals" band by band, then "write".
     """
     scheme = normals.check_scheme(scheme, "--scheme")
     strength = normals.check_strength(strength, "--strength")
@@ -104,7 +106,9 @@ def bake(height, out, *, scheme=normals.DEFAULT_SCHEME, strength=1.0, texel_size
     if encoding not in ("signed", "unsigned"):
         raise ValueError(f"--encoding={encoding!r}: allowed are 'signed' and 'unsigned'")
     out = check_output_path(out, overwrite=overwrite, suffixes=(".exr",))
-    normal = normals.normal_map(height, scheme=scheme, strength=strength, wrap=wrap, texel_size=texel)
+    report = progress or (lambda fraction, stage: None)
+    normal = normals.normal_map(height, scheme=scheme, strength=strength, wrap=wrap, texel_size=texel,
+                                progress=lambda fraction: report(NORMALS_SHARE * fraction, "normals"))
     if encoding == "unsigned":
         normal = normal * np.float32(0.5) + np.float32(0.5)
     from .exr import write_exr
@@ -112,6 +116,7 @@ def bake(height, out, *, scheme=normals.DEFAULT_SCHEME, strength=1.0, texel_size
     attributes = {"bumpkit_normals": f"scheme={scheme} strength={strength!r} texel_size={texel[0]!r},{texel[1]!r} "
                                      f"wrap={int(wrap)} encoding={encoding} space=tangent +X right +Y up"}
     write_exr(out, {"R": normal[..., 0], "G": normal[..., 1], "B": normal[..., 2]}, attributes=attributes, half=half)
+    report(1.0, "write")
     return normal
 
 

@@ -122,7 +122,7 @@ def test_registration_adds_and_removes_everything():
         assert (shader.bl_space_type, view3d.bl_space_type) == ("NODE_EDITOR", "VIEW_3D")
         assert shader.bl_region_type == view3d.bl_region_type == "UI"
         assert shader.bl_category == view3d.bl_category == "Bumpkit"
-        assert {"REGISTER", "UNDO"} <= set(bpy.types.BUMPKIT_OT_bake_patchmap.bl_options)
+        assert set(bpy.types.BUMPKIT_OT_bake_patchmap.bl_options) == {"UNDO"}  # undoable, no redo panel
         assert "bake_patchmap" in [box.key for box in panel.boxes()]
         settings = bpy.context.scene.bumpkit_patchmap
         assert settings.size == "33" and settings.roughness == pytest.approx(0.55) and settings.border == "zero"

@@ -178,12 +178,17 @@ def normal_from_gradient(dh_dx, dh_dy, strength=1.0):
     return normalize(np.stack([-s * gx, -s * gy, np.ones_like(gx)], -1))
 
 
-def normal_map(height, *, scheme=DEFAULT_SCHEME, strength=1.0, wrap=False, texel_size=(1.0, 1.0)):
+BAND_ROWS = 256  # rows per step of normal_map: progress between steps, and bounded temporaries
+
+
+def normal_map(height, *, scheme=DEFAULT_SCHEME, strength=1.0, wrap=False, texel_size=(1.0, 1.0), progress=None):
     """Tangent-space unit normals (H, W, 3) float32 of a height image ``height`` (H, W).
 
     Row 0 is the top of the image; +X is to the right (increasing column), +Y up (towards
     row 0), +Z out of the surface. ``texel_size`` = (sx, sy) is the spacing of texels in the
     unit of ``strength`` (default: texels). Edges clamp, or wrap around with ``wrap=True``.
+    The rows are computed in bands of :data:`BAND_ROWS` (the same numbers as all at once);
+    ``progress(fraction)`` (0 < fraction ≤ 1) is called after each band.
     """
     height = np.asarray(height)
     if height.ndim != 2 or height.shape[0] < 1 or height.shape[1] < 1:
@@ -193,11 +198,18 @@ def normal_map(height, *, scheme=DEFAULT_SCHEME, strength=1.0, wrap=False, texel
         raise ValueError(f"height: {int((~np.isfinite(height)).sum())} values are NaN or infinite")
     rows, cols = height.shape
     padded = np.pad(height, 1, mode="wrap" if wrap else "edge")
+    normals = np.empty((rows, cols, 3), np.float32)
+    for top in range(0, rows, BAND_ROWS):
+        count = min(BAND_ROWS, rows - top)
 
-    def sample(dx, dy):  # +dy is up, i.e. towards row 0
-        return padded[1 - dy:1 - dy + rows, 1 + dx:1 + dx + cols]
+        def sample(dx, dy):  # +dy is up, i.e. towards row 0
+            return padded[top + 1 - dy:top + 1 - dy + count, 1 + dx:1 + dx + cols]
 
-    return normal_from_samples(sample, scheme=scheme, strength=strength, texel_size=texel_size)
+        normals[top:top + count] = normal_from_samples(sample, scheme=scheme, strength=strength,
+                                                       texel_size=texel_size)
+        if progress is not None:
+            progress((top + count) / rows)
+    return normals
 
 
 def normal_at(sample_height, uv, *, scheme=DEFAULT_SCHEME, texel=(1 / 256, 1 / 256), strength=1.0):

@@ -2,8 +2,10 @@
 """Operator ``bumpkit.bake_normals`` ("Bake Normal Map") and its sidebar box.
 
 Bakes a tangent-space normal map from a height image (an image data-block, or a file) with the
-same pipeline as ``bumpkit bake-normals``, shows a progress bar, and loads the result as a
-float, Non-Color image. On bad input it reports the error and changes nothing.
+same pipeline as ``bumpkit bake-normals``, shows its progress band by band, and loads the
+result as a float, Non-Color image. On bad input it reports the error and changes nothing; an
+existing file is replaced only with Overwrite ticked (off by default, as in the command and in
+"Bake DSPatchmap"). Like that bake it has no redo panel.
 """
 
 import bpy
@@ -14,12 +16,13 @@ from ..core import normals
 from ..images import blend_path, first_channel
 from ..tags import tag
 from . import panel
-from .bake_patchmap import load_float_image
+from .bake_patchmap import BAKE_OPTIONS, load_float_image, progress_bar, sidebar_message
 
 SCHEMES = [("2", "2 neighbours", "one-sided, thesis §4.3"), ("4", "4 neighbours", "Listing 6 (default)"),
            ("8", "8 neighbours", "direct and diagonal neighbours"),
            ("central", "Central differences", "as accurate as 4, cheaper"),
            ("sobel", "Sobel", "smoother on noisy heights")]
+LOADED_SHARE = 0.95  # of the progress bar when the file is written; loading the image ends it
 
 
 def properties():
@@ -37,7 +40,8 @@ def properties():
         "wrap": BoolProperty(name="Tiles", default=False, description="The image tiles: neighbours wrap around"),
         "unsigned": BoolProperty(name="For Normal Map Node", default=True,
                                  description="Store 0.5·n + 0.5, as Blender's Normal Map node reads it"),
-        "overwrite": BoolProperty(name="Overwrite", default=True, description="Replace an existing file"),
+        "overwrite": BoolProperty(name="Overwrite", default=False,
+                                  description="Replace an existing file (off: an existing file is never replaced)"),
     }
 
 
@@ -52,13 +56,12 @@ class BUMPKIT_OT_bake_normals(bpy.types.Operator):
 
     bl_idname = "bumpkit.bake_normals"
     bl_label = "Bake Normal Map"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = BAKE_OPTIONS
     __annotations__ = {**properties(),
                        "image_name": StringProperty(name="Height Image", default="",
                                                     description="Name of the height image data-block")}
 
     def execute(self, context):
-        wm = context.window_manager
         try:
             out = blend_path(self.filepath, "Output")
             if not out:
@@ -75,18 +78,16 @@ class BUMPKIT_OT_bake_normals(bpy.types.Operator):
         except ValueError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        wm.progress_begin(0, 100)
         try:
-            wm.progress_update(10)
-            normals_command.bake(heights, out, scheme=self.scheme, strength=self.strength, wrap=self.wrap,
-                                 encoding="unsigned" if self.unsigned else "signed", overwrite=self.overwrite)
-            wm.progress_update(90)
-            result = tag(load_float_image(out), "normals")
+            with progress_bar(context.window_manager) as progress:
+                normals_command.bake(heights, out, scheme=self.scheme, strength=self.strength, wrap=self.wrap,
+                                     encoding="unsigned" if self.unsigned else "signed", overwrite=self.overwrite,
+                                     progress=lambda fraction, stage: progress(LOADED_SHARE * fraction, stage))
+                result = tag(load_float_image(out), "normals")
+                progress(1.0, "load")
         except (OSError, RuntimeError, ValueError, MemoryError) as error:
-            self.report({"ERROR"}, f"Bake Normal Map failed: {error}")
+            self.report({"ERROR"}, f"Bake Normal Map failed: {sidebar_message(error)}")
             return {"CANCELLED"}
-        finally:
-            wm.progress_end()
         self.report({"INFO"}, f"Baked {heights.shape[1]}×{heights.shape[0]} normals (scheme {self.scheme}) → "
                               f"{bpy.path.basename(out)} (image {result.name!r})")
         return {"FINISHED"}

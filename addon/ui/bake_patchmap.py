@@ -5,9 +5,12 @@ The operator takes the parameters of ``bumpkit bake-patchmap``, bakes and writes
 files with the same pipeline, shows a progress bar and loads the heights as a float image
 with the Non-Color colour space (re-baking the same file reloads its image instead of adding
 one). On bad input or a failed write it reports the error and leaves the file as it was; an
-existing file is replaced only with Overwrite ticked (off by default, as in the command).
+existing file is replaced only with Overwrite ticked (off by default, as in the command). It
+has no redo panel (see :data:`BAKE_OPTIONS`).
 The sidebar keeps its settings in ``Scene.bumpkit_patchmap``.
 """
+
+from contextlib import contextmanager
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
@@ -19,8 +22,33 @@ from ..images import blend_path
 from ..tags import tag
 from . import panel
 
-# Fractions passed to the progress bar by the last run (0 … 1), for diagnostics and tests.
+# Fractions passed to the progress bar by the last bake (0 … 1), for diagnostics and tests.
 last_progress = []
+
+# Both bakes write files, which undo cannot take back: like Blender's exporters they offer no
+# redo panel (whose re-run would meet the file it just wrote). Undo still removes the loaded
+# image in one step; the settings live in the sidebar box.
+BAKE_OPTIONS = {"UNDO"}
+
+
+@contextmanager
+def progress_bar(window_manager):
+    """Blender's progress bar (0 … 100) for the duration of a bake, closed even on failure.
+
+    Yields ``update(fraction, stage="")`` with fraction 0 … 1; the fractions of the last bake
+    are kept in :data:`last_progress`.
+    """
+    last_progress.clear()
+
+    def update(fraction, stage=""):
+        last_progress.append(fraction)
+        window_manager.progress_update(round(fraction * 100))
+
+    window_manager.progress_begin(0, 100)
+    try:
+        yield update
+    finally:
+        window_manager.progress_end()
 
 _SIZE_ITEMS = [(str(n), f"{n} × {n}", f"patches of {n}×{n} texels ({n.bit_length() - 1} levels)")
                for n in ds.VALID_SIZES]
@@ -74,11 +102,10 @@ class BUMPKIT_OT_bake_patchmap(bpy.types.Operator):
 
     bl_idname = "bumpkit.bake_patchmap"
     bl_label = "Bake DSPatchmap"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = BAKE_OPTIONS
     __annotations__ = properties()
 
     def execute(self, context):
-        last_progress.clear()
         try:
             out = blend_path(self.filepath, "Output")
             if not out:
@@ -92,21 +119,13 @@ class BUMPKIT_OT_bake_patchmap(bpy.types.Operator):
         except ValueError as error:
             self.report({"ERROR"}, sidebar_message(error))
             return {"CANCELLED"}
-        wm = context.window_manager
-
-        def progress(fraction, stage):
-            last_progress.append(fraction)
-            wm.progress_update(round(fraction * 100))
-
-        wm.progress_begin(0, 100)
         try:
-            result = patchmap_command.execute(plan, progress=progress)
-            image = tag(load_float_image(plan.out), "patchmap")
+            with progress_bar(context.window_manager) as progress:
+                result = patchmap_command.execute(plan, progress=progress)
+                image = tag(load_float_image(plan.out), "patchmap")
         except (OSError, RuntimeError, ValueError, MemoryError) as error:
             self.report({"ERROR"}, f"Bake DSPatchmap failed: {sidebar_message(error)}")
             return {"CANCELLED"}
-        finally:
-            wm.progress_end()
         layout = result["layout"]
         self.report({"INFO"}, f"Baked {layout.columns}×{layout.rows} patches of {layout.size}×{layout.size} "
                               f"in {result['seconds']:.2f} s → {plan.out.name} (image {image.name!r})")
