@@ -184,25 +184,35 @@ def material_name(generator):
     return f"Bumpkit {generator.label}"
 
 
-def find_material(generator):
-    """The material this generator made before (the one re-applying reuses), or ``None``."""
-    material = bpy.data.materials.get(material_name(generator))
-    if material is not None and material.library is None and material.get(TAG) == generator.key:
-        return material
+def is_generator_material(material, generator):
+    """Whether ``material`` is a local material that ``generator`` made (and may rebuild)."""
+    return material is not None and material.library is None and material.get(TAG) == generator.key
+
+
+def find_material(generator, active=None):
+    """The material re-applying reuses, or ``None``: ``active`` (e.g. the active object's
+    material) when this generator made it, else the generator's first one, "Bumpkit <label>"."""
+    for material in (active, bpy.data.materials.get(material_name(generator))):
+        if is_generator_material(material, generator):
+            return material
     return None
 
 
-def apply(objects, key, values=None, *, backend="AUTO", light=None):
+def apply(objects, key, values=None, *, backend="AUTO", light=None, material=None, new=False):
     """Apply generator ``key`` to ``objects``; returns ``(material, problems)``.
 
-    Options are checked before anything changes. The generator's material is reused when it
-    exists (no "….001" copies) and rebuilt with the new options; each usable object gets it in
-    its active material slot. ``problems`` lists one line per object that was skipped.
+    Options are checked before anything changes. The material is ``material`` (one this
+    generator made), else the generator's own one when it exists (no "….001" copies), rebuilt
+    with the new options; with ``new`` it is a new material, named "Bumpkit <label>" as Blender
+    names a copy ("….001" when taken), so two objects can carry different settings. Each usable
+    object gets it in its active material slot. ``problems`` lists one line per skipped object.
     """
     generator = get(key)
     values = generator.check(values or {})
     if backend not in {b[0] for b in BACKENDS}:
         raise ValueError(f"backend={backend!r}: allowed are {', '.join(b[0] for b in BACKENDS)}")
+    if material is not None and not is_generator_material(material, generator):
+        raise ValueError(f"material={material.name!r}: not a local material of the {generator.label} generator")
     usable, problems = [], []
     for obj in objects:
         problem = object_problem(obj, generator)
@@ -211,8 +221,9 @@ def apply(objects, key, values=None, *, backend="AUTO", light=None):
         return None, problems
     if generator.validate is not None:
         generator.validate(values, resolve_backend(generator, backend, bpy.context.scene)[0])
-    material = find_material(generator)
-    if material is None:
+    if not new:
+        material = material or find_material(generator)
+    if new or material is None:
         from . import compat
 
         material = tag(compat.new_material(material_name(generator)), generator.key)

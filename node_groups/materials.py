@@ -84,16 +84,17 @@ def _build_pattern(material, values, backend, light):
 
     pattern = pattern_core.load(values["Pattern"])
     shadows = bool(values.get("Shadows", False))
+    name = f"BumpPattern {pattern['name']} ({material.name})"  # per material: each keeps its own options
     tree = material.node_tree
     shader, _ = _principled(tree)
     if backend == "osl":
-        node = patterns_osl.script_node(tree, pattern, shadows=shadows)
+        node = patterns_osl.script_node(tree, pattern, shadows=shadows, name=name)
         sign = tree.nodes.new("ShaderNodeGroup")  # the UV map's tangent sign (mirrored islands)
         sign.node_tree = patterns.ensure_sign_group("")
         tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
     else:
         node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, uv_map="")
+        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, name=name, uv_map="")
     node.location = (-300.0, 0.0)
     coordinates = tree.nodes.new("ShaderNodeTexCoord")
     tangent = tree.nodes.new("ShaderNodeTangent")

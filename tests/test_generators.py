@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The generator framework: apply to the selection, editable settings, backends, lights, clean-up."""
 
+import json
+
 import bpy
 import numpy as np
 import pytest
@@ -62,6 +64,58 @@ def test_apply_reuses_one_material_and_explains_skipped_objects(addon):
     again, _ = gen.apply([a], "test_tint", {"Gain": 3.0})
     assert again == material and len(bpy.data.materials) == 1
     assert material.bumpkit.test_tint.gain == 3.0
+
+
+def test_new_material_gives_two_walls_their_own_settings_and_apply_reuses_the_active_one(addon):
+    a, b, c = plane("A"), plane("B"), plane("C")
+    with bpy.context.temp_override(selected_objects=[a], active_object=a):
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint") == {"FINISHED"}
+    first = a.active_material
+    first.bumpkit.test_tint.gain = 3.0
+    with bpy.context.temp_override(selected_objects=[b], active_object=a):  # the active one is A's
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint", new_material=True) == {"FINISHED"}
+    second = b.active_material
+    assert second != first and (first.name, second.name) == ("Bumpkit Test Tint", "Bumpkit Test Tint.001")
+    assert second.bumpkit.test_tint.gain == 3.0  # starts from the settings of the one Apply reuses
+    second.bumpkit.test_tint.gain = 7.0
+    assert first.bumpkit.test_tint.gain == 3.0 and a.active_material == first  # A keeps its own
+    # Apply reuses the active object's material of the generator, not the first one
+    with bpy.context.temp_override(selected_objects=[b, c], active_object=b):
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint") == {"FINISHED"}
+    assert c.active_material == second and second.bumpkit.test_tint.gain == 7.0 and len(bpy.data.materials) == 2
+    with pytest.raises(ValueError, match="not a local material of the Test Tint generator"):
+        gen.apply([a], "test_tint", material=bpy.data.materials.new("Other"))
+
+
+def test_new_materials_of_one_generator_keep_their_own_node_groups(addon):
+    a, b = plane("A"), plane("B")
+    first, _ = gen.apply([a], "raytraced_pattern", {"Pattern": "rivets", "Shadows": True})
+    second, _ = gen.apply([b], "raytraced_pattern", {"Pattern": "rivets", "Shadows": False}, new=True)
+
+    def pattern_group(material):
+        return next(n.node_tree for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"
+                    and "Alpha" in n.outputs)
+
+    def shadows(material):
+        return json.loads(pattern_group(material)["bumpkit_options"])["shadows"]
+
+    assert pattern_group(first) != pattern_group(second)
+    assert (shadows(first), shadows(second)) == (True, False)  # the second did not rebuild the first's
+
+
+def test_undo_takes_back_a_new_material(addon):
+    a, b = plane("A"), plane("B")
+    gen.apply([a, b], "test_tint")
+    bpy.ops.ed.undo_push(message="before")
+    with bpy.context.temp_override(selected_objects=[b], active_object=b):
+        assert bpy.ops.bumpkit.apply_generator(generator="test_tint", new_material=True) == {"FINISHED"}
+    assert {"REGISTER", "UNDO"} <= bpy.types.BUMPKIT_OT_apply_generator.bl_options
+    bpy.ops.ed.undo_push(message="Apply to Selected")  # what the UI does after an UNDO operator
+    assert bpy.data.objects["B"].active_material.name == "Bumpkit Test Tint.001"
+    bpy.ops.ed.undo()  # the file comes back from the undo memory: look everything up again
+    assert "Bumpkit Test Tint.001" not in bpy.data.materials
+    assert bpy.data.objects["B"].active_material.name == "Bumpkit Test Tint"
+    assert bpy.data.objects["B"].active_material.bumpkit.generator == "test_tint"
 
 
 def test_bad_options_are_refused_before_anything_changes(addon):

@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Sidebar box "Materials": pick a generator, apply it to the selection, tweak it afterwards.
 
-Operators: ``bumpkit.apply_generator`` ("Apply to Selected") and ``bumpkit.remove_unused``
-("Remove Unused Bumpkit Data"). Both are REGISTER + UNDO.
+Operators: ``bumpkit.apply_generator`` ("Apply to Selected": reuse the active object's material
+of the generator, or with New Material a new one) and ``bumpkit.remove_unused`` ("Remove Unused
+Bumpkit Data"). Both are REGISTER + UNDO.
 """
 
 import bpy
@@ -25,6 +26,18 @@ class BUMPKIT_OT_apply_generator(bpy.types.Operator):
 
     # "generator" is added at register time, once the generators are known
     backend: bpy.props.EnumProperty(name="Backend", items=gen.BACKENDS, default="AUTO")
+    new_material: bpy.props.BoolProperty(
+        name="New Material", default=False,
+        description="Give the selection a new material (a copy of the settings of the one Apply reuses), "
+                    "instead of reusing the active object's material of this generator")
+
+    @classmethod
+    def description(cls, _context, properties):
+        if properties.new_material:
+            return ("Apply a new material of the chosen generator to the selected mesh objects, starting from "
+                    "the settings of the one Apply would reuse (other objects keep theirs)")
+        return ("Apply the chosen generator to the selected mesh objects, reusing the active object's material "
+                "of that generator (else \"Bumpkit <generator>\"): every object using it follows its settings")
 
     @classmethod
     def poll(cls, context):
@@ -38,11 +51,13 @@ class BUMPKIT_OT_apply_generator(bpy.types.Operator):
 
     def execute(self, context):
         generator = gen.get(self.generator)
-        previous = gen.find_material(generator)
+        active = context.active_object
+        previous = gen.find_material(generator, active.active_material if active is not None else None)
         values = gen.stored_values(previous)[1] if previous is not None and previous.bumpkit.generator else {}
         try:
             material, problems = gen.apply(context.selected_objects, generator.key, values, backend=self.backend,
-                                           light=previous.bumpkit.light if previous is not None else None)
+                                           light=previous.bumpkit.light if previous is not None else None,
+                                           material=previous, new=self.new_material)
         except ValueError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
@@ -85,6 +100,8 @@ def draw(layout, context):
     row.prop(scene, "bumpkit_generator", text="")
     apply = row.operator(BUMPKIT_OT_apply_generator.bl_idname, text="Apply", icon="CHECKMARK")
     apply.generator = scene.bumpkit_generator
+    new = row.operator(BUMPKIT_OT_apply_generator.bl_idname, text="", icon="DUPLICATE")
+    new.generator, new.new_material = scene.bumpkit_generator, True
     material = active_bumpkit_material(context)
     if material is not None:
         generator, _ = gen.stored_values(material)
