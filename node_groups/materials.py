@@ -178,10 +178,42 @@ def _traced_material(material, height, values, light):
     node = pom.pom_node(tree, group, uv_map="")
     node.location = (-500.0, 0.0)
     node.inputs["Depth"].default_value = values["Depth"]
+    _shade_traced(tree, shader, node, values, light, traced_uv="UV", light_direction="Light Direction")
+    return node
+
+
+def _traced_material_osl(material, image, values, light):
+    """``_traced_material`` with the tracer as ``osl/pom.osl`` (Cycles on the CPU with OSL):
+    the same options, the image read from its file (none: the demo relief compiled in)."""
+    from ..addon.core.pom import REFINEMENTS
+
+    tree = material.node_tree
+    shader, _ = _principled(tree)
+    node = pom.osl_script_node(tree, None if image is not None else "demo", image=image,
+                               name=f"Bumpkit POM ({material.name})")
+    node.location = (-500.0, 0.0)
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = ""  # the object's active UV map, whatever its name
+    uv.location = (-700.0, 0.0)
+    tree.links.new(uv.outputs["UV"], node.inputs["UV"])
+    settings = {"Depth": values["Depth"], "MaxSteps": int(values["Max Steps"]),
+                "Refinement": REFINEMENTS.index(values["Refinement"]), "RefineSteps": 4,
+                "ClampUV": int(bool(values.get("Silhouette", False))), "ShadowSteps": 16 if values["Shadows"] else 0,
+                "NormalScheme": values["Normals"], "Interpolation": "linear"}
+    for name, value in settings.items():
+        node.inputs[name].default_value = value
+    _shade_traced(tree, shader, node, values, light, traced_uv="TracedUV", light_direction="LightDirection")
+    return node
+
+
+def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_direction):
+    """Wire a tracer ``node`` (group or OSL script; its UV output and light input named as given)
+    into ``shader``: base colour from the Color Image at the traced UV, or grey shaded by the
+    height; times the self-shadow towards ``light`` when Shadows is on; normal and alpha."""
     if values.get("Color Image") is not None:
         color = tree.nodes.new("ShaderNodeTexImage")
         color.image = values["Color Image"]
-        tree.links.new(node.outputs["UV"], color.inputs["Vector"])
+        tree.links.new(node.outputs[traced_uv], color.inputs["Vector"])
         base = color.outputs["Color"]
     else:
         ramp = tree.nodes.new("ShaderNodeValToRGB")
@@ -189,7 +221,7 @@ def _traced_material(material, height, values, light):
         low.color, high.color = (0.18, 0.17, 0.16, 1.0), (0.75, 0.72, 0.68, 1.0)
         tree.links.new(node.outputs["Height"], ramp.inputs["Fac"])
         base = ramp.outputs["Color"]
-    if shadows:
+    if values["Shadows"]:
         darken = tree.nodes.new("ShaderNodeMix")
         darken.data_type = "RGBA"
         darken.blend_type = "MULTIPLY"
@@ -197,22 +229,31 @@ def _traced_material(material, height, values, light):
         tree.links.new(base, darken.inputs[6])
         tree.links.new(node.outputs["Shadow"], darken.inputs[7])
         base = darken.outputs[2]
-        drive_light_direction(node.inputs["Light Direction"], light)
+        drive_light_direction(node.inputs[light_direction], light)
     tree.links.new(base, shader.inputs["Base Color"])
     tree.links.new(node.outputs["Normal"], shader.inputs["Normal"])
     tree.links.new(node.outputs["Alpha"], shader.inputs["Alpha"])
-    return node
 
 
 def _build_parallax(material, values, backend, light):
-    _traced_material(material, values["Height Image"] or pom.demo_height_group(), values, light)
+    if backend == "osl":
+        _traced_material_osl(material, values["Height Image"], values, light)
+    else:
+        _traced_material(material, values["Height Image"] or pom.demo_height_group(), values, light)
+
+
+def _validate_parallax(values, backend):
+    image = values["Height Image"]
+    if backend == "osl" and image is not None and (not image.filepath or image.packed_file is not None):
+        raise ValueError(f"Height Image={image.name!r}: the OSL backend reads the image from its file; "
+                         "allowed is an image loaded from a file (not packed or generated), or the Nodes backend")
 
 
 PARALLAX = Generator(
     key="parallax", label="Parallax from image", icon="IMAGE_DATA",
     description="Parallax occlusion / relief mapping of a height image, with self-shadowing and silhouettes",
     options=(HEIGHT_IMAGE, COLOR_IMAGE, PARALLAX_DEPTH, POM_STEPS, POM_REFINEMENT, POM_NORMALS, SHADOWS, SILHOUETTE),
-    build=_build_parallax, uses_light=True)
+    build=_build_parallax, validate=_validate_parallax, backends=("nodes", "osl"), uses_light=True)
 
 
 # ------------------------------------------------------------------------------------------

@@ -157,3 +157,42 @@ def test_generators_follow_a_uv_map_of_any_name(addon, key):
     plane.data.uv_layers[0].name = "UVMap"
     named = render.render(exact=False, samples=2, resolution=(24, 24)).rgb
     assert np.abs(painted - named).max() < 1e-6 and painted.max() > 0.02
+
+
+@pytest.mark.parametrize("image", [False, True])
+def test_parallax_osl_backend_renders_what_the_node_group_renders(addon, tmp_path, image):
+    """The sidebar's Parallax with Backend OSL (Cycles, CPU, OSL) against Backend Nodes: the same
+    tracing options, self-shadow towards the sun and silhouette, from a height file or the demo relief."""
+    from bumpkit.addon.core import pom as pom_core
+    from bumpkit.addon.exr import write_exr
+
+    plane = lit_plane()
+    values = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
+    if image:
+        u, v = np.meshgrid((np.arange(64) + 0.5) / 64, (np.arange(48) + 0.5)[::-1] / 48)
+        heights = pom_core.demo_height(np.stack([u.ravel(), v.ravel()], -1)).reshape(u.shape)
+        write_exr(tmp_path / "height.exr", {"Y": heights})
+        values["Height Image"] = bpy.data.images.load(str(tmp_path / "height.exr"))
+    light = render.sun((0.9, 0.2, -0.3), strength=3.0)  # low: the relief shadows itself
+    images = {}
+    for backend in ("NODES", "OSL"):
+        material, problems = gen.apply([plane], "parallax", values, backend=backend, light=light)
+        assert problems == []
+        scripts = [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeScript"]
+        assert len(scripts) == (backend == "OSL")
+        images[backend] = render.render(resolution=(48, 48), osl=True).combined
+    nodes, osl = images["NODES"], images["OSL"]
+    assert nonfinite_pixels(osl) == (0, 0) and osl[..., :3].max() > 0.05
+    assert np.abs(nodes - osl).max() < 1e-5  # both trace in float32, in the same order
+
+
+def test_parallax_osl_refuses_an_image_without_a_file(addon):
+    from bumpkit.addon.images import float_image
+
+    plane = lit_plane()
+    generated = float_image("Generated height", np.zeros((8, 8), np.float32))
+    with pytest.raises(ValueError, match=r"Height Image='Generated height': the OSL backend reads the image from its"):
+        gen.apply([plane], "parallax", {"Height Image": generated}, backend="OSL")
+    assert plane.active_material is None  # nothing changed
+    material, _ = gen.apply([plane], "parallax", {"Height Image": generated}, backend="NODES")
+    assert not [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeScript"]
