@@ -72,6 +72,7 @@ class Generator:
     options: tuple
     build: object
     validate: object = None  # validate(values, backend): raise ValueError before anything changes
+    shown: object = None  # shown(values) → names of the options the values use (the sidebar's); None: all
     backends: tuple = ("nodes",)
     needs_uv: bool = True
     uses_light: bool = False
@@ -93,8 +94,9 @@ class Generator:
 
 
 def default_value(option):
-    """An option's default as its property holds it: a colour is RGB (a number means grey)."""
-    if getattr(option, "socket_type", "") == "NodeSocketColor":
+    """An option's default as its property holds it: a colour is RGB (a number means grey), a
+    vector has three components."""
+    if getattr(option, "socket_type", "") in ("NodeSocketColor", "NodeSocketVector"):
         default = option.default
         return tuple(default)[:3] if hasattr(default, "__len__") else (float(default),) * 3
     return option.default
@@ -341,6 +343,9 @@ def _property(option):
     if option.socket_type == "NodeSocketColor":
         return bpy.props.FloatVectorProperty(name=name, subtype="COLOR", size=3, default=default_value(option),
                                              min=0.0, max=1.0, description=description, update=update)
+    if option.socket_type == "NodeSocketVector":
+        return bpy.props.FloatVectorProperty(name=name, size=3, default=default_value(option), min=float(option.min),
+                                             max=float(option.max), description=description, update=update)
     return bpy.props.FloatProperty(name=name, default=float(option.default), min=float(option.min),
                                    max=float(option.max), description=description, update=update)
 

@@ -5,6 +5,8 @@ Every generator's options are stated here once (the sidebar's properties and the
 tables are made from them); the techniques' own builders do the work.
 """
 
+from dataclasses import replace
+
 from ..addon.core import patterns as pattern_core
 from ..addon.generators import Choice, Generator, ImageOption
 from . import pom, sps
@@ -31,24 +33,82 @@ SPS_SAMPLES = Choice("Samples", (("3", "3", "one patch column (the thesis' SPS-E
                      "normals combined per shading point")
 SPS_DIRECTION = Choice("Brush", (("GLOBAL", "Straight", "one brush angle everywhere"),
                                  ("RADIAL", "Spun", "circles around a centre, like a pot lid"),
-                                 ("LINEAR", "Twisting", "the angle turns along U")), "GLOBAL",
-                       "how the brush direction varies over the surface")
-SPS_VALUES = ("Angle", "Repeat", "Stretch", "Strength", "Anisotropy", "Roughness", "Metallic", "Color")
+                                 ("LINEAR", "Twisting", "the angle turns along U"),
+                                 ("INPUT", "Direction input", "along Direction, or along any vector wired to the "
+                                                              "SPS group's Direction input (e.g. a texture)")),
+                       "GLOBAL", "how the brush direction varies over the surface")
+SPS_SHADING = Choice("Shading", (
+    ("PBR", "Physically based", "a Diffuse and a GGX Glossy BSDF per normal (Cycles and EEVEE)"),
+    ("CLASSIC", "Classic SPS", "the thesis' ambient + Lambert + Phong per normal towards the Light, as Emission"),
+    ("SPS_EM", "SPS-EM", "Classic SPS plus the Environment Image looked up with the averaged normal (Listing 10)"),
+    ("SPS_EM_PER_NORMAL", "SPS-EM per normal", "Classic SPS plus one Environment Image lookup per normal")),
+    "PBR", "how the normals are lit")
+SHADING_OPTIONS = {"PBR": {"mode": "pbr"}, "CLASSIC": {"mode": "classic"},
+                   "SPS_EM": {"mode": "classic", "environment": "average"},
+                   "SPS_EM_PER_NORMAL": {"mode": "classic", "environment": "per_normal"}}
+SPS_COMBINE = Choice("Combine", (("scaled", "Scaled", "the mean over the normals (the thesis' choice)"),
+                                 ("saturated", "Saturated", "the sum, clipped at 1"),
+                                 ("max", "Max", "the brightest normal")), "scaled",
+                     "classic shading: how the normals' light adds up (§4.5.4)")
+SPS_STEERING = Choice("Steering", (("none", "None", "SPS everywhere"),
+                                   ("sine", "Sine band", "SPS only inside a sine band moving along U with the frame "
+                                                         "(Listing 11)"),
+                                   ("input", "Mask input", "SPS weighted by Mask, or by any value wired to the SPS "
+                                                           "group's Mask input")), "none",
+                      "where the brushed normals apply (steered SPS)")
+ENVIRONMENT_IMAGE = ImageOption("Environment Image", "SPS-EM: the environment (equirectangular) the normals reflect")
+SPS_VECTORS = {"Direction": sps.DEFAULT_DIRECTION, "Centre": sps.DEFAULT_CENTRE}
+SPS_VALUES = ("Angle", "Twist", "Centre", "Direction", "Repeat", "Stretch", "Strength", "Anisotropy", "Mask",
+              "Sine Frequency", "Sine Amplitude", "Sine Width", "Sine Speed", "Roughness", "Metallic", "Color",
+              "Ambient", "Phong Intensity", "Shininess", "Environment Factor")
 
 
 def _sps_options(names):
-    return tuple(sps.PARAMS[name] for name in names)
+    """The SPS group's parameters as sidebar options (vectors with their (u, v) defaults)."""
+    return tuple(replace(sps.PARAMS[name], default=SPS_VECTORS[name]) if name in SPS_VECTORS else sps.PARAMS[name]
+                 for name in names)
+
+
+def _sps_settings(values, preset):
+    """The SPS group options (``node_groups/sps.py`` DEFAULTS keys) of the sidebar values."""
+    options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL"),
+               "mask": values.get("Steering", "none"), "combine": values.get("Combine", "scaled"),
+               **SHADING_OPTIONS[values.get("Shading", "PBR")]}
+    if preset == "particles":
+        options["direction"] = "RANDOM"
+    if options.get("environment", "none") != "none" and values.get("Environment Image") is not None:
+        options["environment_image"] = values["Environment Image"].name
+    return options
+
+
+def _sps_shown(values):
+    """The brushed-metal options the current values use (the sidebar shows only these)."""
+    options = sps.check_options(_sps_settings(values, "brushed"), environment="none")
+    shown = {SPS_SAMPLES.name, SPS_DIRECTION.name, SPS_SHADING.name, SPS_STEERING.name, *sps.used_params(options)}
+    if values.get("Shading", "PBR") != "PBR":
+        shown.add(SPS_COMBINE.name)
+    if values.get("Shading", "PBR").startswith("SPS_EM"):
+        shown |= {ENVIRONMENT_IMAGE.name, "Environment Factor"}
+    return shown
+
+
+def _validate_sps(values, backend):
+    if values.get("Shading", "PBR").startswith("SPS_EM") and values.get("Environment Image") is None:
+        raise ValueError(f"Environment Image=None: Shading={values['Shading']!r} needs an environment image; "
+                         "allowed are an image, or Shading 'PBR' or 'CLASSIC'")
 
 
 def _build_sps(preset):
     def build(material, values, backend, light):
-        options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL")}
-        if preset == "particles":
-            options["direction"] = "RANDOM"
-        inputs = {name: values[name] for name in SPS_VALUES if name in values}
-        if "Color" in inputs:
-            inputs["Color"] = (*inputs["Color"][:3], 1.0)
-        sps.build_material(material, options, preset=preset, values=inputs)
+        options = _sps_settings(values, preset)
+        used = set(sps.used_params(sps.check_options({**sps.PRESETS[preset], **options})))
+        inputs = {name: values[name] for name in SPS_VALUES if name in values and name in used}
+        for name in ("Color", *SPS_VECTORS):
+            if name in inputs:
+                inputs[name] = (*inputs[name][:3], 1.0)[:4 if name == "Color" else 3]
+        node = sps.build_material(material, options, preset=preset, values=inputs)
+        if options["mode"] == "classic":
+            sps.drive_light_direction(node, light)
 
     return build
 
@@ -56,8 +116,9 @@ def _build_sps(preset):
 BRUSHED_METAL = Generator(
     key="brushed_metal", label="Brushed metal", icon="MATERIAL",
     description="SubPixelSurface anisotropic metal: per-pixel micro-patches brushed along a direction",
-    options=(SPS_SAMPLES, SPS_DIRECTION, *_sps_options(SPS_VALUES)),
-    build=_build_sps("brushed"))
+    options=(SPS_SAMPLES, SPS_DIRECTION, SPS_SHADING, SPS_COMBINE, SPS_STEERING, ENVIRONMENT_IMAGE,
+             *_sps_options(SPS_VALUES)),
+    build=_build_sps("brushed"), validate=_validate_sps, shown=_sps_shown, uses_light=True)
 
 MICRO_PAINT = Generator(
     key="micro_paint", label="Micro-particle paint", icon="MATERIAL",

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The sidebar's generators on real objects: they build, render finite images and stay editable."""
 
+import json
+
 import bpy
 import numpy as np
 import pytest
@@ -196,3 +198,59 @@ def test_parallax_osl_refuses_an_image_without_a_file(addon):
     assert plane.active_material is None  # nothing changed
     material, _ = gen.apply([plane], "parallax", {"Height Image": generated}, backend="NODES")
     assert not [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeScript"]
+
+
+def _sps_node(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
+
+
+@pytest.mark.parametrize("values, options, inputs", [
+    ({"Shading": "CLASSIC", "Combine": "max", "Shininess": 20.0}, {"mode": "classic", "combine": "max"},
+     {"Shininess": 20.0}),
+    ({"Shading": "SPS_EM", "Environment Factor": 0.3}, {"mode": "classic", "environment": "average"},
+     {"Environment Factor": 0.3}),
+    ({"Shading": "SPS_EM_PER_NORMAL"}, {"mode": "classic", "environment": "per_normal"}, {}),
+    ({"Steering": "sine", "Sine Width": 0.5}, {"mask": "sine"}, {"Sine Width": 0.5}),
+    ({"Steering": "input", "Mask": 0.25}, {"mask": "input"}, {"Mask": 0.25}),
+    ({"Brush": "INPUT", "Direction": (0.0, 1.0, 0.0)}, {"direction": "INPUT"}, {"Direction": (0.0, 1.0, 0.0)}),
+    ({"Brush": "LINEAR", "Twist": 45.0, "Centre": (0.2, 0.3, 0.0)}, {"direction": "LINEAR"},
+     {"Twist": 45.0, "Centre": (0.2, 0.3, 0.0)}),
+])
+def test_brushed_metal_reaches_classic_sps_em_steering_and_the_direction_input(addon, values, options, inputs):
+    """Every SPS mode is a sidebar setting of Brushed metal, and the sidebar shows the settings it uses."""
+    from uilayout import draw_panel
+
+    from bumpkit.addon.ui import panel
+
+    plane = lit_plane()
+    environment = bpy.data.images.new("Environment", 16, 8)
+    values = {"Samples": "3", **values}
+    if "environment" in options:
+        values["Environment Image"] = environment
+    material, problems = gen.apply([plane], "brushed_metal", values)
+    node = _sps_node(material)
+    built = json.loads(node.node_tree["bumpkit_options"])
+    assert {key: built[key] for key in options} == options
+    if "environment" in options:
+        assert built["environment_image"] == "Environment"
+    for name, value in inputs.items():
+        assert tuple(np.atleast_1d(node.inputs[name].default_value)) == pytest.approx(np.atleast_1d(value))
+    with bpy.context.temp_override(active_object=plane, object=plane, selected_objects=[plane]):
+        drawn = draw_panel(panel.BUMPKIT_PT_sidebar_view3d, bpy.context)
+    shown = {entry[2] for entry in drawn if entry[:2] == ("prop", "BUMPKIT_PG_brushed_metal")}
+    assert {gen.identifier(name) for name in inputs} <= shown
+    assert ("roughness" in shown) == (values.get("Shading", "PBR") == "PBR")  # PBR's own settings only there
+    result = render.render(exact=False, samples=2, resolution=(16, 16))
+    assert nonfinite_pixels(result.combined) == (0, 0) and result.rgb[result.alpha > 0.5].max() > 0.02
+
+
+def test_classic_brushed_metal_follows_the_light_and_sps_em_needs_an_image(addon):
+    plane = lit_plane()
+    sun = next(o for o in bpy.data.objects if o.type == "LIGHT")
+    material, _ = gen.apply([plane], "brushed_metal", {"Samples": "3", "Shading": "CLASSIC"}, light=sun)
+    bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
+    towards = np.array(_sps_node(material).inputs["Light Direction"].default_value)
+    assert np.allclose(towards, -np.array((0.3, 0.4, -1.0)) / np.linalg.norm((0.3, 0.4, -1.0)), atol=1e-5)
+    with pytest.raises(ValueError, match=r"Environment Image=None: Shading='SPS_EM' needs an environment image"):
+        gen.apply([plane], "brushed_metal", {"Shading": "SPS_EM"})
+    assert json.loads(_sps_node(material).node_tree["bumpkit_options"])["mode"] == "classic"  # unchanged

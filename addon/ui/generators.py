@@ -104,7 +104,7 @@ def draw(layout, context):
     new.generator, new.new_material = scene.bumpkit_generator, True
     material = active_bumpkit_material(context)
     if material is not None:
-        generator, _ = gen.stored_values(material)
+        generator, stored = gen.stored_values(material)
         settings = material.bumpkit
         column = layout.column(align=True)
         column.label(text=material.name, icon=generator.icon)
@@ -116,8 +116,10 @@ def draw(layout, context):
         if generator.uses_light:
             column.prop(settings, "light")
         values = getattr(settings, generator.key)
+        shown = generator.shown(stored) if generator.shown is not None else None
         for option in generator.options:
-            column.prop(values, gen.identifier(option.name))
+            if shown is None or option.name in shown:  # only what the other settings use
+                column.prop(values, gen.identifier(option.name))
     layout.operator(BUMPKIT_OT_remove_unused.bl_idname, icon="TRASH")
 
 
