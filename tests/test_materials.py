@@ -185,7 +185,13 @@ def test_parallax_osl_backend_renders_what_the_node_group_renders(addon, tmp_pat
         images[backend] = render.render(resolution=(48, 48), osl=True).combined
     nodes, osl = images["NODES"], images["OSL"]
     assert nonfinite_pixels(osl) == (0, 0) and osl[..., :3].max() > 0.05
-    assert np.abs(nodes - osl).max() < 1e-5  # both trace in float32, in the same order
+    difference = np.abs(nodes - osl).max(-1)
+    if image and bpy.app.version < (5, 0, 0):
+        # 4.2's image node rounds a texel lookup differently: a few rays near a tie on the hard
+        # edges of the relief stop one step apart (0.5 % of pixels here)
+        assert difference.mean() < 1e-3 and (difference > 1e-2).mean() < 0.01, difference.mean()
+    else:
+        assert difference.max() < 1e-5  # both trace in float32, in the same order
 
 
 def test_parallax_osl_refuses_an_image_without_a_file(addon):
