@@ -5,6 +5,8 @@ Every generator's options are stated here once (the sidebar's properties and the
 tables are made from them); the techniques' own builders do the work.
 """
 
+from dataclasses import replace
+
 from ..addon.core import patterns as pattern_core
 from ..addon.generators import Choice, Generator, ImageOption
 from . import pom, sps
@@ -31,24 +33,82 @@ SPS_SAMPLES = Choice("Samples", (("3", "3", "one patch column (the thesis' SPS-E
                      "normals combined per shading point")
 SPS_DIRECTION = Choice("Brush", (("GLOBAL", "Straight", "one brush angle everywhere"),
                                  ("RADIAL", "Spun", "circles around a centre, like a pot lid"),
-                                 ("LINEAR", "Twisting", "the angle turns along U")), "GLOBAL",
-                       "how the brush direction varies over the surface")
-SPS_VALUES = ("Angle", "Repeat", "Stretch", "Strength", "Anisotropy", "Roughness", "Metallic", "Color")
+                                 ("LINEAR", "Twisting", "the angle turns along U"),
+                                 ("INPUT", "Direction input", "along Direction, or along any vector wired to the "
+                                                              "SPS group's Direction input (e.g. a texture)")),
+                       "GLOBAL", "how the brush direction varies over the surface")
+SPS_SHADING = Choice("Shading", (
+    ("PBR", "Physically based", "a Diffuse and a GGX Glossy BSDF per normal (Cycles and EEVEE)"),
+    ("CLASSIC", "Classic SPS", "the thesis' ambient + Lambert + Phong per normal towards the Light, as Emission"),
+    ("SPS_EM", "SPS-EM", "Classic SPS plus the Environment Image looked up with the averaged normal (Listing 10)"),
+    ("SPS_EM_PER_NORMAL", "SPS-EM per normal", "Classic SPS plus one Environment Image lookup per normal")),
+    "PBR", "how the normals are lit")
+SHADING_OPTIONS = {"PBR": {"mode": "pbr"}, "CLASSIC": {"mode": "classic"},
+                   "SPS_EM": {"mode": "classic", "environment": "average"},
+                   "SPS_EM_PER_NORMAL": {"mode": "classic", "environment": "per_normal"}}
+SPS_COMBINE = Choice("Combine", (("scaled", "Scaled", "the mean over the normals (the thesis' choice)"),
+                                 ("saturated", "Saturated", "the sum, clipped at 1"),
+                                 ("max", "Max", "the brightest normal")), "scaled",
+                     "classic shading: how the normals' light adds up (§4.5.4)")
+SPS_STEERING = Choice("Steering", (("none", "None", "SPS everywhere"),
+                                   ("sine", "Sine band", "SPS only inside a sine band moving along U with the frame "
+                                                         "(Listing 11)"),
+                                   ("input", "Mask input", "SPS weighted by Mask, or by any value wired to the SPS "
+                                                           "group's Mask input")), "none",
+                      "where the brushed normals apply (steered SPS)")
+ENVIRONMENT_IMAGE = ImageOption("Environment Image", "SPS-EM: the environment (equirectangular) the normals reflect")
+SPS_VECTORS = {"Direction": sps.DEFAULT_DIRECTION, "Centre": sps.DEFAULT_CENTRE}
+SPS_VALUES = ("Angle", "Twist", "Centre", "Direction", "Repeat", "Stretch", "Strength", "Anisotropy", "Mask",
+              "Sine Frequency", "Sine Amplitude", "Sine Width", "Sine Speed", "Roughness", "Metallic", "Color",
+              "Ambient", "Phong Intensity", "Shininess", "Environment Factor")
 
 
 def _sps_options(names):
-    return tuple(sps.PARAMS[name] for name in names)
+    """The SPS group's parameters as sidebar options (vectors with their (u, v) defaults)."""
+    return tuple(replace(sps.PARAMS[name], default=SPS_VECTORS[name]) if name in SPS_VECTORS else sps.PARAMS[name]
+                 for name in names)
+
+
+def _sps_settings(values, preset):
+    """The SPS group options (``node_groups/sps.py`` DEFAULTS keys) of the sidebar values."""
+    options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL"),
+               "mask": values.get("Steering", "none"), "combine": values.get("Combine", "scaled"),
+               **SHADING_OPTIONS[values.get("Shading", "PBR")]}
+    if preset == "particles":
+        options["direction"] = "RANDOM"
+    if options.get("environment", "none") != "none" and values.get("Environment Image") is not None:
+        options["environment_image"] = values["Environment Image"].name
+    return options
+
+
+def _sps_shown(values):
+    """The brushed-metal options the current values use (the sidebar shows only these)."""
+    options = sps.check_options(_sps_settings(values, "brushed"), environment="none")
+    shown = {SPS_SAMPLES.name, SPS_DIRECTION.name, SPS_SHADING.name, SPS_STEERING.name, *sps.used_params(options)}
+    if values.get("Shading", "PBR") != "PBR":
+        shown.add(SPS_COMBINE.name)
+    if values.get("Shading", "PBR").startswith("SPS_EM"):
+        shown |= {ENVIRONMENT_IMAGE.name, "Environment Factor"}
+    return shown
+
+
+def _validate_sps(values, backend):
+    if values.get("Shading", "PBR").startswith("SPS_EM") and values.get("Environment Image") is None:
+        raise ValueError(f"Environment Image=None: Shading={values['Shading']!r} needs an environment image; "
+                         "allowed are an image, or Shading 'PBR' or 'CLASSIC'")
 
 
 def _build_sps(preset):
     def build(material, values, backend, light):
-        options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL")}
-        if preset == "particles":
-            options["direction"] = "RANDOM"
-        inputs = {name: values[name] for name in SPS_VALUES if name in values}
-        if "Color" in inputs:
-            inputs["Color"] = (*inputs["Color"][:3], 1.0)
-        sps.build_material(material, options, preset=preset, values=inputs)
+        options = _sps_settings(values, preset)
+        used = set(sps.used_params(sps.check_options({**sps.PRESETS[preset], **options})))
+        inputs = {name: values[name] for name in SPS_VALUES if name in values and name in used}
+        for name in ("Color", *SPS_VECTORS):
+            if name in inputs:
+                inputs[name] = (*inputs[name][:3], 1.0)[:4 if name == "Color" else 3]
+        node = sps.build_material(material, options, preset=preset, values=inputs)
+        if options["mode"] == "classic":
+            sps.drive_light_direction(node, light)
 
     return build
 
@@ -56,8 +116,9 @@ def _build_sps(preset):
 BRUSHED_METAL = Generator(
     key="brushed_metal", label="Brushed metal", icon="MATERIAL",
     description="SubPixelSurface anisotropic metal: per-pixel micro-patches brushed along a direction",
-    options=(SPS_SAMPLES, SPS_DIRECTION, *_sps_options(SPS_VALUES)),
-    build=_build_sps("brushed"))
+    options=(SPS_SAMPLES, SPS_DIRECTION, SPS_SHADING, SPS_COMBINE, SPS_STEERING, ENVIRONMENT_IMAGE,
+             *_sps_options(SPS_VALUES)),
+    build=_build_sps("brushed"), validate=_validate_sps, shown=_sps_shown, uses_light=True)
 
 MICRO_PAINT = Generator(
     key="micro_paint", label="Micro-particle paint", icon="MATERIAL",
@@ -84,16 +145,17 @@ def _build_pattern(material, values, backend, light):
 
     pattern = pattern_core.load(values["Pattern"])
     shadows = bool(values.get("Shadows", False))
+    name = f"BumpPattern {pattern['name']} ({material.name})"  # per material: each keeps its own options
     tree = material.node_tree
     shader, _ = _principled(tree)
     if backend == "osl":
-        node = patterns_osl.script_node(tree, pattern, shadows=shadows)
+        node = patterns_osl.script_node(tree, pattern, shadows=shadows, name=name)
         sign = tree.nodes.new("ShaderNodeGroup")  # the UV map's tangent sign (mirrored islands)
         sign.node_tree = patterns.ensure_sign_group("")
         tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
     else:
         node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, uv_map="")
+        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, name=name, uv_map="")
     node.location = (-300.0, 0.0)
     coordinates = tree.nodes.new("ShaderNodeTexCoord")
     tangent = tree.nodes.new("ShaderNodeTangent")
@@ -183,10 +245,42 @@ def _traced_material(material, height, values, light, *, texel_image=None):
         texel_image = height
     if texel_image is not None:
         node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value = pom.image_texel(texel_image)
+    _shade_traced(tree, shader, node, values, light, traced_uv="UV", light_direction="Light Direction")
+    return node
+
+
+def _traced_material_osl(material, image, values, light):
+    """``_traced_material`` with the tracer as ``osl/pom.osl`` (Cycles on the CPU with OSL):
+    the same options, the image read from its file (none: the demo relief compiled in)."""
+    from ..addon.core.pom import REFINEMENTS
+
+    tree = material.node_tree
+    shader, _ = _principled(tree)
+    node = pom.osl_script_node(tree, None if image is not None else "demo", image=image,
+                               name=f"Bumpkit POM ({material.name})")
+    node.location = (-500.0, 0.0)
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = ""  # the object's active UV map, whatever its name
+    uv.location = (-700.0, 0.0)
+    tree.links.new(uv.outputs["UV"], node.inputs["UV"])
+    settings = {"Depth": values["Depth"], "MaxSteps": int(values["Max Steps"]),
+                "Refinement": REFINEMENTS.index(values["Refinement"]), "RefineSteps": 4,
+                "ClampUV": int(bool(values.get("Silhouette", False))), "ShadowSteps": 16 if values["Shadows"] else 0,
+                "NormalScheme": values["Normals"], "Interpolation": "linear"}
+    for name, value in settings.items():
+        node.inputs[name].default_value = value
+    _shade_traced(tree, shader, node, values, light, traced_uv="TracedUV", light_direction="LightDirection")
+    return node
+
+
+def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_direction):
+    """Wire a tracer ``node`` (group or OSL script; its UV output and light input named as given)
+    into ``shader``: base colour from the Color Image at the traced UV, or grey shaded by the
+    height; times the self-shadow towards ``light`` when Shadows is on; normal and alpha."""
     if values.get("Color Image") is not None:
         color = tree.nodes.new("ShaderNodeTexImage")
         color.image = values["Color Image"]
-        tree.links.new(node.outputs["UV"], color.inputs["Vector"])
+        tree.links.new(node.outputs[traced_uv], color.inputs["Vector"])
         base = color.outputs["Color"]
     else:
         ramp = tree.nodes.new("ShaderNodeValToRGB")
@@ -194,7 +288,7 @@ def _traced_material(material, height, values, light, *, texel_image=None):
         low.color, high.color = (0.18, 0.17, 0.16, 1.0), (0.75, 0.72, 0.68, 1.0)
         tree.links.new(node.outputs["Height"], ramp.inputs["Fac"])
         base = ramp.outputs["Color"]
-    if shadows:
+    if values["Shadows"]:
         darken = tree.nodes.new("ShaderNodeMix")
         darken.data_type = "RGBA"
         darken.blend_type = "MULTIPLY"
@@ -202,22 +296,31 @@ def _traced_material(material, height, values, light, *, texel_image=None):
         tree.links.new(base, darken.inputs[6])
         tree.links.new(node.outputs["Shadow"], darken.inputs[7])
         base = darken.outputs[2]
-        drive_light_direction(node.inputs["Light Direction"], light)
+        drive_light_direction(node.inputs[light_direction], light)
     tree.links.new(base, shader.inputs["Base Color"])
     tree.links.new(node.outputs["Normal"], shader.inputs["Normal"])
     tree.links.new(node.outputs["Alpha"], shader.inputs["Alpha"])
-    return node
 
 
 def _build_parallax(material, values, backend, light):
-    _traced_material(material, values["Height Image"] or pom.demo_height_group(), values, light)
+    if backend == "osl":
+        _traced_material_osl(material, values["Height Image"], values, light)
+    else:
+        _traced_material(material, values["Height Image"] or pom.demo_height_group(), values, light)
+
+
+def _validate_parallax(values, backend):
+    image = values["Height Image"]
+    if backend == "osl" and image is not None and (not image.filepath or image.packed_file is not None):
+        raise ValueError(f"Height Image={image.name!r}: the OSL backend reads the image from its file; "
+                         "allowed is an image loaded from a file (not packed or generated), or the Nodes backend")
 
 
 PARALLAX = Generator(
     key="parallax", label="Parallax from image", icon="IMAGE_DATA",
     description="Parallax occlusion / relief mapping of a height image, with self-shadowing and silhouettes",
     options=(HEIGHT_IMAGE, COLOR_IMAGE, PARALLAX_DEPTH, POM_STEPS, POM_REFINEMENT, POM_NORMALS, SHADOWS, SILHOUETTE),
-    build=_build_parallax, uses_light=True)
+    build=_build_parallax, validate=_validate_parallax, backends=("nodes", "osl"), uses_light=True)
 
 
 # ------------------------------------------------------------------------------------------

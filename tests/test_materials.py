@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The sidebar's generators on real objects: they build, render finite images and stay editable."""
 
+import json
+
 import bpy
 import numpy as np
 import pytest
@@ -219,3 +221,104 @@ def test_a_mesh_without_uv_map_is_named_and_a_material_it_keeps_still_renders_li
     assert nonfinite_pixels(result.combined) == (0, 0)
     lit_with, lit_without = result.rgb[:, :22].mean(), result.rgb[:, 22:].mean()
     assert lit_without > 0.7 * lit_with and result.rgb[:, 24:42].min() > 0.05, (lit_with, lit_without)
+
+
+@pytest.mark.parametrize("image", [False, True])
+def test_parallax_osl_backend_renders_what_the_node_group_renders(addon, tmp_path, image):
+    """The sidebar's Parallax with Backend OSL (Cycles, CPU, OSL) against Backend Nodes: the same
+    tracing options, self-shadow towards the sun and silhouette, from a height file or the demo relief."""
+    from bumpkit.addon.core import pom as pom_core
+    from bumpkit.addon.exr import write_exr
+
+    plane = lit_plane()
+    values = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
+    if image:
+        u, v = np.meshgrid((np.arange(64) + 0.5) / 64, (np.arange(48) + 0.5)[::-1] / 48)
+        heights = pom_core.demo_height(np.stack([u.ravel(), v.ravel()], -1)).reshape(u.shape)
+        write_exr(tmp_path / "height.exr", {"Y": heights})
+        values["Height Image"] = bpy.data.images.load(str(tmp_path / "height.exr"))
+    light = render.sun((0.9, 0.2, -0.3), strength=3.0)  # low: the relief shadows itself
+    images = {}
+    for backend in ("NODES", "OSL"):
+        material, problems = gen.apply([plane], "parallax", values, backend=backend, light=light)
+        assert problems == []
+        scripts = [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeScript"]
+        assert len(scripts) == (backend == "OSL")
+        images[backend] = render.render(resolution=(48, 48), osl=True).combined
+    nodes, osl = images["NODES"], images["OSL"]
+    assert nonfinite_pixels(osl) == (0, 0) and osl[..., :3].max() > 0.05
+    difference = np.abs(nodes - osl).max(-1)
+    if image and bpy.app.version < (5, 0, 0):
+        # 4.2's image node rounds a texel lookup differently: a few rays near a tie on the hard
+        # edges of the relief stop one step apart (0.5 % of pixels here)
+        assert difference.mean() < 1e-3 and (difference > 1e-2).mean() < 0.01, difference.mean()
+    else:
+        assert difference.max() < 1e-5  # both trace in float32, in the same order
+
+
+def test_parallax_osl_refuses_an_image_without_a_file(addon):
+    from bumpkit.addon.images import float_image
+
+    plane = lit_plane()
+    generated = float_image("Generated height", np.zeros((8, 8), np.float32))
+    with pytest.raises(ValueError, match=r"Height Image='Generated height': the OSL backend reads the image from its"):
+        gen.apply([plane], "parallax", {"Height Image": generated}, backend="OSL")
+    assert plane.active_material is None  # nothing changed
+    material, _ = gen.apply([plane], "parallax", {"Height Image": generated}, backend="NODES")
+    assert not [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeScript"]
+
+
+def _sps_node(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
+
+
+@pytest.mark.parametrize("values, options, inputs", [
+    ({"Shading": "CLASSIC", "Combine": "max", "Shininess": 20.0}, {"mode": "classic", "combine": "max"},
+     {"Shininess": 20.0}),
+    ({"Shading": "SPS_EM", "Environment Factor": 0.3}, {"mode": "classic", "environment": "average"},
+     {"Environment Factor": 0.3}),
+    ({"Shading": "SPS_EM_PER_NORMAL"}, {"mode": "classic", "environment": "per_normal"}, {}),
+    ({"Steering": "sine", "Sine Width": 0.5}, {"mask": "sine"}, {"Sine Width": 0.5}),
+    ({"Steering": "input", "Mask": 0.25}, {"mask": "input"}, {"Mask": 0.25}),
+    ({"Brush": "INPUT", "Direction": (0.0, 1.0, 0.0)}, {"direction": "INPUT"}, {"Direction": (0.0, 1.0, 0.0)}),
+    ({"Brush": "LINEAR", "Twist": 45.0, "Centre": (0.2, 0.3, 0.0)}, {"direction": "LINEAR"},
+     {"Twist": 45.0, "Centre": (0.2, 0.3, 0.0)}),
+])
+def test_brushed_metal_reaches_classic_sps_em_steering_and_the_direction_input(addon, values, options, inputs):
+    """Every SPS mode is a sidebar setting of Brushed metal, and the sidebar shows the settings it uses."""
+    from uilayout import draw_panel
+
+    from bumpkit.addon.ui import panel
+
+    plane = lit_plane()
+    environment = bpy.data.images.new("Environment", 16, 8)
+    values = {"Samples": "3", **values}
+    if "environment" in options:
+        values["Environment Image"] = environment
+    material, problems = gen.apply([plane], "brushed_metal", values)
+    node = _sps_node(material)
+    built = json.loads(node.node_tree["bumpkit_options"])
+    assert {key: built[key] for key in options} == options
+    if "environment" in options:
+        assert built["environment_image"] == "Environment"
+    for name, value in inputs.items():
+        assert tuple(np.atleast_1d(node.inputs[name].default_value)) == pytest.approx(np.atleast_1d(value))
+    with bpy.context.temp_override(active_object=plane, object=plane, selected_objects=[plane]):
+        drawn = draw_panel(panel.BUMPKIT_PT_sidebar_view3d, bpy.context)
+    shown = {entry[2] for entry in drawn if entry[:2] == ("prop", "BUMPKIT_PG_brushed_metal")}
+    assert {gen.identifier(name) for name in inputs} <= shown
+    assert ("roughness" in shown) == (values.get("Shading", "PBR") == "PBR")  # PBR's own settings only there
+    result = render.render(exact=False, samples=2, resolution=(16, 16))
+    assert nonfinite_pixels(result.combined) == (0, 0) and result.rgb[result.alpha > 0.5].max() > 0.02
+
+
+def test_classic_brushed_metal_follows_the_light_and_sps_em_needs_an_image(addon):
+    plane = lit_plane()
+    sun = next(o for o in bpy.data.objects if o.type == "LIGHT")
+    material, _ = gen.apply([plane], "brushed_metal", {"Samples": "3", "Shading": "CLASSIC"}, light=sun)
+    bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
+    towards = np.array(_sps_node(material).inputs["Light Direction"].default_value)
+    assert np.allclose(towards, -np.array((0.3, 0.4, -1.0)) / np.linalg.norm((0.3, 0.4, -1.0)), atol=1e-5)
+    with pytest.raises(ValueError, match=r"Environment Image=None: Shading='SPS_EM' needs an environment image"):
+        gen.apply([plane], "brushed_metal", {"Shading": "SPS_EM"})
+    assert json.loads(_sps_node(material).node_tree["bumpkit_options"])["mode"] == "classic"  # unchanged
