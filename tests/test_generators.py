@@ -209,7 +209,7 @@ def test_light_direction_driver_follows_the_light(addon):
 
 LIT_OPTIONS = {"brick_wall": {"Shadow Steps": 4, "Max Steps": 4}, "parallax": {"Shadows": True, "Max Steps": 4},
                "roughened": {"Shadows": True, "Max Steps": 4, "Patch Size": "9"},
-               "raytraced_pattern": {"Shadows": True}}
+               "raytraced_pattern": {"Shadows": True}, "brushed_metal": {"Shading": "CLASSIC", "Samples": "3"}}
 
 
 @pytest.mark.parametrize("key", sorted(LIT_OPTIONS))
