@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     ".patchmap_command",
     ".normals_command",
     ".patterns_osl",
+    ".farm.command",
 )
 
 

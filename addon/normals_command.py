@@ -24,6 +24,13 @@ def add_command(subparsers):
                     "scheme, central differences or Sobel. +X right, +Y up, +Z out of the surface.")
     parser.add_argument("height", metavar="HEIGHT", help="height image: .exr, or any image Blender loads (.png, .tif)")
     parser.add_argument("--out", required=True, help="normal map to write (.exr)")
+    add_bake_options(parser)
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    parser.set_defaults(run=run, command_name="bake-normals")
+
+
+def add_bake_options(parser):
+    """The options of how a normal map is baked (not the paths), shared with ``farm bake-normals``."""
     parser.add_argument("--scheme", default=str(normals.DEFAULT_SCHEME),
                         help="2, 4 (default, Listing 6), 8, central or sobel")
     parser.add_argument("--strength", default="1",
@@ -35,8 +42,6 @@ def add_command(subparsers):
                         help="signed: RGB = normal (default); unsigned: RGB = 0.5·normal + 0.5")
     parser.add_argument("--wrap", action="store_true", help="the image tiles: neighbours wrap around the edges")
     parser.add_argument("--half", action="store_true", help="write float16 instead of float32")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    parser.set_defaults(run=run, command_name="bake-normals")
 
 
 def read_height(path, channel=None):
@@ -115,11 +120,17 @@ def bake(height, out, *, scheme=normals.DEFAULT_SCHEME, strength=1.0, texel_size
     return normal
 
 
-def run(args):
+def check_options(args):
+    """(scheme, strength, texel size) of parsed :func:`add_bake_options`, each checked."""
     scheme = normals.check_scheme(args.scheme, "--scheme")
     strength = normals.check_strength(normals.parse_number(args.strength, "--strength"), "--strength")
     texel = normals.check_texel_size([normals.parse_number(v, "--texel-size") for v in args.texel_size],
                                      "--texel-size")
+    return scheme, strength, texel
+
+
+def run(args):
+    scheme, strength, texel = check_options(args)
     check_output_path(args.out, overwrite=args.overwrite, suffixes=(".exr",))
     height = read_height(args.height, args.channel)
     bake(height, args.out, scheme=scheme, strength=strength, texel_size=texel, wrap=args.wrap,

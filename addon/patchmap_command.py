@@ -64,8 +64,12 @@ def plan(*, out, size=33, count="1x1", seed=0, roughness=None, amplitudes=None, 
                 normal_strength=strength)
 
 
-def execute(plan_, progress=None):
-    """Bake and write; ``progress(fraction, stage)`` is called along the way. Returns a summary dict."""
+def execute(plan_, progress=None, heights=None):
+    """Bake and write; ``progress(fraction, stage)`` is called along the way. Returns a summary dict.
+
+    ``heights``: the heights of ``plan_.layout`` baked elsewhere (e.g. merged from parts); then
+    only the levels, normals and files are made from them.
+    """
     def report(fraction, stage):
         if progress is not None:
             progress(min(max(fraction, 0.0), 1.0), stage)
@@ -74,7 +78,8 @@ def execute(plan_, progress=None):
     start = time.perf_counter()
     # Rough shares of the time: the bake, the normals, the writes.
     bake_share = 0.5 if plan_.normals else 0.6
-    heights = pm.bake(layout, progress=lambda f: report(bake_share * f, "bake"))
+    if heights is None:
+        heights = pm.bake(layout, progress=lambda f: report(bake_share * f, "bake"))
     bake_seconds = time.perf_counter() - start
     if plan_.half:
         check_half_range(heights)
@@ -203,6 +208,16 @@ def add_command(subparsers):
         "bake-patchmap", help="bake a DSPatchmap (DiamondSquare patches) to EXR",
         description="Bake COLUMNSxROWS DiamondSquare patches of SIZE×SIZE texels side by side into one EXR "
                     "(channel Y, float32, ZIP). The layout goes into the header.")
+    add_bake_options(parser)
+    parser.add_argument("--normals", default=None, metavar="PATH",
+                        help="also write a tangent-space normal map (RGB EXR, 4-neighbour scheme)")
+    parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    parser.add_argument("--out", default=None, help="the EXR file to write")
+    parser.set_defaults(run=run, command_name="bake-patchmap")
+
+
+def add_bake_options(parser):
+    """The options of what is baked (all but the output paths), shared with ``farm bake-patchmap``."""
     # Values are checked by plan() (one error line naming the parameter), not by argparse.
     parser.add_argument("--size", default=str(pm.PARAMETERS["size"][0]),
                         help="texels per patch side, 2^m + 1 from 3 to 8193 (default 33)")
@@ -217,23 +232,23 @@ def add_command(subparsers):
     parser.add_argument("--border", default="zero", help="zero (every patch border is 0) or wrap (seamless tiles)")
     parser.add_argument("--levels", default=None,
                         help="also write these coarser sizes, e.g. 9,17,33, as <out stem>_<size>.exr")
-    parser.add_argument("--normals", default=None, metavar="PATH",
-                        help="also write a tangent-space normal map (RGB EXR, 4-neighbour scheme)")
     parser.add_argument("--normal-strength", default="1.0",
                         help="height of h = 1 in texels for --normals (default 1)")
     parser.add_argument("--half", action="store_true", help="write float16 instead of float32")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--force", action="store_true", help="allow outputs above 2 GiB")
-    parser.add_argument("--out", default=None, help="the EXR file to write")
-    parser.set_defaults(run=run, command_name="bake-patchmap")
+
+
+def plan_from_args(args, *, out, normals=None, overwrite=False):
+    """The :func:`plan` of parsed :func:`add_bake_options` with these output paths."""
+    return plan(out=out, size=args.size, count=args.count, seed=args.seed,
+                roughness=None if args.roughness is None else parse_number(args.roughness, "--roughness"),
+                amplitudes=args.amplitudes, border=args.border, levels=args.levels, normals=normals,
+                half=args.half, overwrite=overwrite, force=args.force,
+                normal_strength=parse_number(args.normal_strength, "--normal-strength"))
 
 
 def run(args):
-    the_plan = plan(out=args.out, size=args.size, count=args.count, seed=args.seed,
-                    roughness=None if args.roughness is None else parse_number(args.roughness, "--roughness"),
-                    amplitudes=args.amplitudes, border=args.border, levels=args.levels, normals=args.normals,
-                    half=args.half, overwrite=args.overwrite, force=args.force,
-                    normal_strength=parse_number(args.normal_strength, "--normal-strength"))
+    the_plan = plan_from_args(args, out=args.out, normals=args.normals, overwrite=args.overwrite)
     if args.roughness is not None and args.amplitudes is not None:
         print("bake-patchmap: note: --amplitudes replaces --roughness", file=sys.stderr)
     result = execute(the_plan, progress=StderrProgress())

@@ -200,8 +200,52 @@ def coarsen(heights, size, new_size):
         patch_view(heights, size)[:, ::step, :, ::step].reshape(heights.shape[0] // size * new_size, -1))
 
 
+def check_patch_rows(patch_rows, rows):
+    """``(first, stop)``: patch rows first … stop − 1 of a patchmap of ``rows`` patch rows."""
+    try:
+        first, stop = (int(v) for v in patch_rows)
+        ok = 0 <= first < stop <= rows
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"patch_rows={patch_rows!r}: must be (first, stop) with 0 ≤ first < stop ≤ {rows}")
+    return first, stop
+
+
+def band_draws(rng, counts, rows, first, stop, chunk=2**22):
+    """The draws of patch rows ``first`` … ``stop`` − 1 out of the stream of a whole patchmap.
+
+    ``counts`` are the whole map's :func:`level_draw_counts`. Every block of the stream is in
+    image order with the patch row outermost, so a band's share of a block is one contiguous
+    run; the runs are concatenated in stream order, which is the stream of a ``stop − first``
+    row patchmap. Normal draws take a variable number of raw random numbers, so the stream
+    cannot be skipped ahead: it is drawn in chunks of ``chunk`` values and the parts outside
+    the band are dropped (drawing stops after the band's last run). Returns float32 (N_band,).
+    """
+    wanted = []
+    offset = 0
+    for block in (c for level in counts for c in level):
+        per_row = block // rows
+        wanted.append((offset + first * per_row, offset + stop * per_row))
+        offset += block
+    out = np.empty(sum(b - a for a, b in wanted), np.float32)
+    scratch = np.empty(min(chunk, offset), np.float32)
+    position = filled = 0
+    for start, end in wanted:
+        while position < start:  # draws of other patch rows: made, then dropped
+            step = min(chunk, start - position)
+            rng.standard_normal(dtype=np.float32, out=scratch[:step])
+            position += step
+        while position < end:
+            step = min(chunk, end - position)
+            rng.standard_normal(dtype=np.float32, out=out[filled:filled + step])
+            filled += step
+            position += step
+    return out
+
+
 def diamond_square(size, rng, *, columns=1, rows=1, border="zero", roughness=DEFAULT_ROUGHNESS,
-                   amplitudes=None, progress=None):
+                   amplitudes=None, progress=None, patch_rows=None):
     """DiamondSquare patchmap: ``columns × rows`` patches of ``size × size`` side by side.
 
     ``rng`` is a ``numpy.random.Generator``; ``border`` is ``"zero"`` or ``"wrap"``; amplitudes
@@ -210,6 +254,10 @@ def diamond_square(size, rng, *, columns=1, rows=1, border="zero", roughness=DEF
     of each level (0 < fraction ≤ 1, the share of the points done).
     Returns a float32 array (rows·size, columns·size), row 0 at the top. The work is in place:
     besides the output, one float32 buffer of the random draws is allocated.
+
+    ``patch_rows=(first, stop)`` bakes only those patch rows of the patchmap, bit for bit as
+    they are in the whole bake (patches are independent once their draws are known; see
+    :func:`band_draws`): the result is (stop − first)·size rows high.
     """
     size = check_size(size)
     border = check_border(border)
@@ -221,11 +269,17 @@ def diamond_square(size, rng, *, columns=1, rows=1, border="zero", roughness=DEF
     columns, rows = int(columns), int(rows)
     m = size.bit_length() - 1
     amps = level_amplitudes(m, roughness=roughness, amplitudes=amplitudes)
-    counts = level_draw_counts(size, columns, rows, border)
-    total = sum(sum(c) for c in counts)
+    if patch_rows is None:
+        counts = level_draw_counts(size, columns, rows, border)
+        draws = rng.standard_normal(sum(sum(c) for c in counts), dtype=np.float32)
+    else:
+        first, stop = check_patch_rows(patch_rows, rows)
+        draws = band_draws(rng, level_draw_counts(size, columns, rows, border), rows, first, stop)
+        rows = stop - first
+        counts = level_draw_counts(size, columns, rows, border)
+    total = len(draws)
 
     heights = np.zeros((rows * size, columns * size), np.float32)
-    draws = rng.standard_normal(total, dtype=np.float32)
     grid = patch_view(heights, size)
     n = size
     position = 0

@@ -272,11 +272,14 @@ def make_layout(*, size=33, count=(1, 1), seed=0, roughness=None, amplitudes=Non
                   levels=levels)
 
 
-def bake(layout, progress=None):
-    """The heights (rows·size, columns·size) float32 of ``layout`` (row 0 at the top)."""
+def bake(layout, progress=None, patch_rows=None):
+    """The heights (rows·size, columns·size) float32 of ``layout`` (row 0 at the top).
+
+    ``patch_rows=(first, stop)``: only those patch rows, bit for bit as in the whole bake.
+    """
     rng = np.random.default_rng(layout.seed)
     return ds.diamond_square(layout.size, rng, columns=layout.columns, rows=layout.rows, border=layout.border,
-                             amplitudes=layout.amplitudes, progress=progress)
+                             amplitudes=layout.amplitudes, progress=progress, patch_rows=patch_rows)
 
 
 def bake_levels(layout, heights):
