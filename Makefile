@@ -24,7 +24,8 @@ else
 endif
 
 OPENEXR_VERSION := 3.5.3
-DEV_PACKAGES := pytest==9.2.0 matplotlib==3.10.8
+# openjd-model validates the job bundles of `bumpkit farm`; openjd-cli runs them (tests, --run-local).
+DEV_PACKAGES := pytest==9.2.0 matplotlib==3.10.8 openjd-model==0.13.0 openjd-cli==0.8.0
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.bumpkit-setup

@@ -39,7 +39,7 @@ def option_argv(actions, args):
         elif isinstance(action, argparse._AppendAction):
             for item in value or ():
                 argv += [flag, str(item)]
-        elif value is None or value == action.default:
+        elif value is None:  # defaults are forwarded too: the workers' Bumpkit may have other defaults
             continue
         elif action.type is resolution:
             argv += [flag, f"{value[0]}x{value[1]}"]
