@@ -16,6 +16,7 @@ import yaml
 from bumpkit.addon import cli
 from bumpkit.addon.core import diamond_square as ds
 from bumpkit.addon.exr import read_exr, read_render_passes
+from conftest import ROOT
 
 pytest.importorskip("openjd.cli", reason="openjd-cli runs the bundles (make setup installs it)")
 
@@ -51,13 +52,26 @@ def assert_flat_render(path, colour):
     np.testing.assert_array_equal(combined, expected)
 
 
-def test_three_scenes_render_end_to_end_through_openjd(tmp_path):
+def test_three_scenes_render_end_to_end_through_openjd_with_a_blender_binary(tmp_path):
+    """The job parameter Blender set at run time: each task renders with that binary.
+
+    No Blender binary ships with the pip module, so ``tests/blender_cli.py`` stands in for one
+    (it runs Blender's command line on the bpy module); it notes each call in calls.txt.
+    """
     scenes = [flat_scene(tmp_path, name, colour) for name, colour in COLOURS.items()]
+    blender = tmp_path / "blender"
+    blender.write_text(f"#!/bin/sh\necho call >> {tmp_path / 'calls.txt'}\n"
+                       f"exec {sys.executable} {ROOT / 'tests' / 'blender_cli.py'} \"$@\"\n")
+    blender.chmod(0o755)
     bundle = tmp_path / "job"
     status, stdout, stderr = farm("render", *scenes, "--bundle", bundle, "--exact", "--samples", 1,
-                                  "--resolution", "16x16", "--run-local")
+                                  "--resolution", "16x16")
     assert status == 0, stderr
-    assert "Render (3 tasks), List (1 tasks)" in stdout and stdout.count(": done in") == 4
+    assert "Render (3 tasks), List (1 tasks)" in stdout
+    status, stdout, stderr = farm("run-local", bundle, "--job-param", f"Blender={blender}")
+    assert status == 0, stderr
+    assert stdout.count(": done in") == 4
+    assert len((tmp_path / "calls.txt").read_text().splitlines()) == 3
     template = (bundle / "template.yaml").read_text()
     assert str(tmp_path) not in template  # the bundle can move: paths are parameters or relative
     document = yaml.safe_load(template)
