@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """``bumpkit farm``: OpenJD job bundles written, validated and run with the local runner
 (openjd-cli), a failing task that fails alone and completes on a rerun, a split patchmap bake
-equal to the single-process bake, the time limit of a task, and refused input."""
+equal to the single-process bake (bands of patch rows and cells of one patch), the time limit of a task, and refused input."""
 
 import contextlib
 import io
@@ -15,6 +15,7 @@ import yaml
 
 from bumpkit.addon import cli
 from bumpkit.addon.core import diamond_square as ds
+from bumpkit.addon.core import patchmap as pm
 from bumpkit.addon.exr import read_exr, read_render_passes
 from conftest import ROOT
 
@@ -131,14 +132,31 @@ def test_patch_row_bands_equal_the_rows_of_the_whole_bake():
         ds.diamond_square(9, np.random.default_rng(4), columns=3, rows=4, patch_rows=(2, 2))
 
 
-def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path):
-    options = ["--size", 17, "--count", "4x5", "--seed", 11, "--roughness", 0.6, "--levels", "5,9",
-               "--border", "wrap"]
+def test_every_split_of_a_patchmap_equals_the_whole_bake():
+    for border, count in (("zero", (3, 2)), ("wrap", (2, 3)), ("zero", (1, 1))):
+        layout = pm.make_layout(size=17, count=count, seed=5, border=border)
+        whole = pm.bake(layout)
+        counts = pm.split_counts(layout)
+        assert counts == ([1, 2, 4, 8, 16] if count == (3, 2) else [1, 2, 3] if border == "wrap" else [1, 2, 4, 8])
+        for parts in counts:
+            split = pm.split(layout, parts)
+            assert [p.first for p in split[1:]] == [p.stop for p in split[:-1]]
+            assert (split[0].first, split[-1].stop) == (0, layout.height)
+            for part in split:
+                assert pm.bake_part(layout, part).tobytes() == whole[part.first:part.stop].tobytes(), (border, part)
+    assert pm.parts_for(pm.make_layout(size=8193), 2**24) == 8  # 8193² is just over 4 · 2^24 texels: 8 cells
+
+
+@pytest.mark.parametrize("border, count, parts", [("wrap", "4x5", 3), ("zero", "1x1", 4)],
+                         ids=["patch-rows", "cells-of-one-patch"])
+def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path, border, count, parts):
+    options = ["--size", 17, "--count", count, "--seed", 11, "--roughness", 0.6, "--levels", "5,9",
+               "--border", border]
     bundle = tmp_path / "job"
     status, stdout, stderr = farm("bake-patchmap", *options, "--out", "map.exr", "--normals", "map_n.exr",
-                                  "--parts", 3, "--bundle", bundle, "--run-local")
+                                  "--parts", parts, "--bundle", bundle, "--run-local")
     assert status == 0, stderr
-    assert "Bake (3 tasks), Merge (1 tasks)" in stdout
+    assert f"Bake ({parts} tasks), Merge (1 tasks)" in stdout
     single = tmp_path / "single"
     single.mkdir()
     out, err = io.StringIO(), io.StringIO()
@@ -153,9 +171,9 @@ def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path
             assert merged[channel].tobytes() == alone[channel].tobytes(), (name, channel)
         assert (bundle / "output" / name).read_bytes() == (single / name).read_bytes()
     # A rerun of one part is idempotent: the same bytes, in place.
-    part = bundle / "output" / "map.parts" / "part-0001-of-0003.exr"
+    part = bundle / "output" / "map.parts" / f"part-0001-of-{parts:04d}.exr"
     first = part.read_bytes()
-    assert farm("exec", "--timeout", 60, "--", "farm", "patchmap-part", "--part", 1, "--parts", 3,
+    assert farm("exec", "--timeout", 60, "--", "farm", "patchmap-part", "--part", 1, "--parts", parts,
                 "--parts-dir", part.parent, *options)[0] == 0
     assert part.read_bytes() == first
 
@@ -181,7 +199,10 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
     assert status == 2 and "red.exr exist(s); pass --overwrite" in stderr
     status, _, stderr = farm("bake-patchmap", "--size", 17, "--count", "2x2", "--parts", 3, "--out", "m.exr",
                              "--bundle", bundle)
-    assert status == 2 and "--parts=3: must be 1 … 2" in stderr
+    assert status == 2 and "--parts=3: allowed are 1, 2, 4, 8, 16\n" in stderr
+    status, _, stderr = farm("bake-patchmap", "--size", 17, "--count", "2x2", "--border", "wrap", "--parts", 4,
+                             "--out", "m.exr", "--bundle", bundle)
+    assert status == 2 and "--parts=4: allowed are 1, 2 (a wrap-border bake splits by whole patch rows only)" in stderr
     status, _, stderr = farm("bake-patchmap", "--size", 18, "--out", "m.exr", "--bundle", bundle)
     assert status == 2 and "--size=18: must be 2^m + 1" in stderr
     assert not bundle.exists()

@@ -212,27 +212,19 @@ def check_patch_rows(patch_rows, rows):
     return first, stop
 
 
-def band_draws(rng, counts, rows, first, stop, chunk=2**22):
-    """The draws of patch rows ``first`` … ``stop`` − 1 out of the stream of a whole patchmap.
+def stream_runs(rng, runs, chunk=2**22):
+    """The values at ``runs`` (ascending, disjoint ``(start, end)`` positions) of the stream
+    ``rng.standard_normal(dtype=float32)``, concatenated: float32 (Σ end − start,).
 
-    ``counts`` are the whole map's :func:`level_draw_counts`. Every block of the stream is in
-    image order with the patch row outermost, so a band's share of a block is one contiguous
-    run; the runs are concatenated in stream order, which is the stream of a ``stop − first``
-    row patchmap. Normal draws take a variable number of raw random numbers, so the stream
-    cannot be skipped ahead: it is drawn in chunks of ``chunk`` values and the parts outside
-    the band are dropped (drawing stops after the band's last run). Returns float32 (N_band,).
+    Normal draws take a variable number of raw random numbers, so the stream cannot be skipped
+    ahead: it is drawn in chunks of ``chunk`` values and what lies between the runs is dropped
+    (drawing stops at the last run's end).
     """
-    wanted = []
-    offset = 0
-    for block in (c for level in counts for c in level):
-        per_row = block // rows
-        wanted.append((offset + first * per_row, offset + stop * per_row))
-        offset += block
-    out = np.empty(sum(b - a for a, b in wanted), np.float32)
-    scratch = np.empty(min(chunk, offset), np.float32)
+    out = np.empty(sum(end - start for start, end in runs), np.float32)
+    scratch = np.empty(min(chunk, max((start for start, _ in runs), default=0)) or 1, np.float32)
     position = filled = 0
-    for start, end in wanted:
-        while position < start:  # draws of other patch rows: made, then dropped
+    for start, end in runs:
+        while position < start:  # draws of other parts: made, then dropped
             step = min(chunk, start - position)
             rng.standard_normal(dtype=np.float32, out=scratch[:step])
             position += step
@@ -242,6 +234,22 @@ def band_draws(rng, counts, rows, first, stop, chunk=2**22):
             filled += step
             position += step
     return out
+
+
+def band_draws(rng, counts, rows, first, stop, chunk=2**22):
+    """The draws of patch rows ``first`` … ``stop`` − 1 out of the stream of a whole patchmap.
+
+    ``counts`` are the whole map's :func:`level_draw_counts`. Every block of the stream is in
+    image order with the patch row outermost, so a band's share of a block is one contiguous
+    run; the runs in stream order are the stream of a ``stop − first`` row patchmap.
+    """
+    runs = []
+    offset = 0
+    for block in (c for level in counts for c in level):
+        per_row = block // rows
+        runs.append((offset + first * per_row, offset + stop * per_row))
+        offset += block
+    return stream_runs(rng, runs, chunk)
 
 
 def diamond_square(size, rng, *, columns=1, rows=1, border="zero", roughness=DEFAULT_ROUGHNESS,
@@ -270,15 +278,19 @@ def diamond_square(size, rng, *, columns=1, rows=1, border="zero", roughness=DEF
     m = size.bit_length() - 1
     amps = level_amplitudes(m, roughness=roughness, amplitudes=amplitudes)
     if patch_rows is None:
-        counts = level_draw_counts(size, columns, rows, border)
-        draws = rng.standard_normal(sum(sum(c) for c in counts), dtype=np.float32)
+        draws = rng.standard_normal(draw_count(size, columns, rows, border), dtype=np.float32)
     else:
         first, stop = check_patch_rows(patch_rows, rows)
         draws = band_draws(rng, level_draw_counts(size, columns, rows, border), rows, first, stop)
         rows = stop - first
-        counts = level_draw_counts(size, columns, rows, border)
-    total = len(draws)
+    return _refine(size, columns, rows, border, amps, draws, progress)
 
+
+def _refine(size, columns, rows, border, amps, draws, progress=None):
+    """All levels of a patchmap from its draws (in stream order); see :func:`diamond_square`."""
+    m = size.bit_length() - 1
+    counts = level_draw_counts(size, columns, rows, border)
+    total = len(draws)
     heights = np.zeros((rows * size, columns * size), np.float32)
     grid = patch_view(heights, size)
     n = size
@@ -356,3 +368,109 @@ def _square_wrap(grid, n, s, h, noise, n_a, n_b, amp):
     b *= quarter
     b += noise(n_b, b.shape, amp)
     grid[:, h::s, :, n - 1] = grid[:, h::s, :, 0]
+
+
+def band_runs(counts, rows, columns, patch_row, level_rows):
+    """Stream positions of one patch row's draws: ``level_rows(level, s)`` gives, per level, the
+    ranges ``(i0, i1)`` of block rows (diamond, A, B) wanted, or None for all of them."""
+    runs = []
+    offset = 0
+    for level, blocks in enumerate(counts, 1):
+        k = 2 ** (level - 1)
+        wanted = level_rows(level)
+        for index, (block, block_rows) in enumerate(zip(blocks, (k, k - 1, k))):
+            per_row = block // rows  # draws of one patch row in this block
+            first, stop = (0, block_rows) if wanted is None else wanted[index]
+            per_block_row = per_row // block_rows if block_rows else 0
+            start = offset + patch_row * per_row
+            runs.append((start + first * per_block_row, start + stop * per_block_row))
+            offset += block
+    return [run for run in runs if run[1] > run[0]]
+
+
+def diamond_square_band(size, rng, *, columns=1, rows=1, amplitudes, patch_row, cells, band):
+    """Texel rows of one patch row of a ``zero``-border patchmap, bit for bit as the whole bake.
+
+    The patch side is cut into ``cells`` coarse cells (a power of two, 2 ≤ cells ≤ (size − 1)/2)
+    of g = (size − 1)/cells texels; ``band = (c0, c1)`` bakes the texel rows c0·g … c1·g − 1 of
+    patch row ``patch_row`` (and the last row, size − 1, when c1 = cells). Levels 1 … log2(cells)
+    are the (cells + 1)-patch bake of that patch row (level consistency); the finer levels are
+    refined in a window of one coarse cell more on each side. A value near a window edge that
+    is not the patch border lacks a neighbour and comes out wrong, but each finer level moves
+    that error inward by at most its spacing s, g/2 + g/4 + … + 2 < g in all, so the band
+    itself is exact. Returns float32 (rows of the band, columns·size); only the band's window
+    is allocated, and the stream is drawn as far as the band's last draw.
+    """
+    n = check_size(size)
+    m = level_count(n)
+    coarse_levels = int(cells).bit_length() - 1
+    if cells != 2 ** coarse_levels or not 2 <= cells <= (n - 1) // 2:
+        raise ValueError(f"cells={cells!r}: must be a power of two from 2 to {(n - 1) // 2} (size {n})")
+    c0, c1 = band
+    if not 0 <= c0 < c1 <= cells:
+        raise ValueError(f"band={band!r}: must be (c0, c1) with 0 ≤ c0 < c1 ≤ {cells}")
+    amps = level_amplitudes(m, amplitudes=amplitudes)
+    g = (n - 1) // cells
+    top, bottom = max(0, (c0 - 1) * g), min(n - 1, (c1 + 1) * g)  # the window, rows top … bottom
+    wn = bottom - top + 1
+
+    def level_rows(level):
+        if level <= coarse_levels:
+            return None
+        s = (n - 1) >> (level - 1)
+        first, last = top // s, bottom // s  # coarse rows of the window at this level
+        k = 2 ** (level - 1)
+        return ((first, last), (max(0, first - 1), min(k - 1, last)), (first, last))
+
+    counts = level_draw_counts(n, columns, rows, "zero")
+    draws = stream_runs(rng, band_runs(counts, rows, columns, patch_row, level_rows))
+    coarse_size = cells + 1
+    coarse_count = draw_count(coarse_size, columns, 1, "zero")
+    coarse = _refine(coarse_size, columns, 1, "zero", amps[:coarse_levels], draws[:coarse_count])
+    window = np.zeros((wn, columns, n), np.float32)
+    window[::g, :, ::g] = coarse.reshape(coarse_size, columns, coarse_size)[top // g:bottom // g + 1]
+    position = coarse_count
+    quarter = np.float32(0.25)
+
+    def noise(shape, amplitude):
+        nonlocal position
+        count = int(np.prod(shape))
+        block = draws[position:position + count].reshape(shape)
+        position += count
+        block *= np.float32(amplitude)
+        return block
+
+    for level in range(coarse_levels + 1, m + 1):
+        s = (n - 1) >> (level - 1)
+        h = s // 2
+        amp = amps[level - 1]
+        # Diamond step, in the order of diamond_square.
+        centre = window[h::s, :, h::s]
+        np.add(window[0:wn - 1:s, :, 0:n - 1:s], window[0:wn - 1:s, :, s::s], out=centre)
+        centre += window[s::s, :, 0:n - 1:s]
+        centre += window[s::s, :, s::s]
+        centre *= quarter
+        centre += noise(centre.shape, amp)
+        # Square step A, on coarse rows that are not the patch border; at a window edge one
+        # centre is missing (that value is wrong, and outside the band).
+        rows_total = (wn - 1) // s  # centre rows in the window
+        ja = 1 if top == 0 else 0
+        jb = rows_total - 1 if bottom == n - 1 else rows_total
+        a = window[ja * s:jb * s + 1:s, :, h::s]
+        np.add(window[ja * s:jb * s + 1:s, :, 0:n - 1:s], window[ja * s:jb * s + 1:s, :, s::s], out=a)
+        up = max(0, 1 - ja)
+        a[up:] += centre[up + ja - 1:jb]
+        down = min(jb, rows_total - 1) - ja + 1
+        a[:down] += centre[ja:ja + down]
+        a *= quarter
+        a += noise(a.shape, amp)
+        # Square step B, on the centre rows, between the coarse columns.
+        b = window[h::s, :, s:n - 1:s]
+        np.add(centre[..., :-1], centre[..., 1:], out=b)
+        b += window[0:wn - 1:s, :, s:n - 1:s]
+        b += window[s::s, :, s:n - 1:s]
+        b *= quarter
+        b += noise(b.shape, amp)
+    stop = c1 * g + (1 if c1 == cells else 0)
+    return np.ascontiguousarray(window[c0 * g - top:stop - top].reshape(stop - c0 * g, columns * n))
+

@@ -324,3 +324,63 @@ def patch_normals(heights, layout, *, strength=1.0, scheme=4, band_texels=2**22)
             block[n - 1, :n - 1] = normal[0]
             block[:, n - 1] = block[:, 0]
     return out
+
+
+@dataclass(frozen=True)
+class Part:
+    """One part of a split bake: the image rows ``first`` … ``stop`` − 1 of the whole bake."""
+
+    first: int
+    stop: int
+    patch_rows: tuple = None  # (first, stop) whole patch rows, or
+    band: tuple = None  # (patch row, cells, c0, c1): coarse cells c0 … c1 − 1 of one patch row
+
+
+def split_counts(layout):
+    """The numbers of parts a bake can be split into, ascending: 1 … rows (bands of whole
+    patch rows), then, with the ``zero`` border, rows·2, rows·4, … (cells of every patch row)."""
+    counts = list(range(1, layout.rows + 1))
+    if layout.border == "zero":
+        cells = 2
+        while cells <= (layout.size - 1) // 2:
+            counts.append(layout.rows * cells)
+            cells *= 2
+    return counts
+
+
+def split(layout, parts, param="--parts"):
+    """The :class:`Part` list of ``parts`` parts (one of :func:`split_counts`), top to bottom.
+
+    Every part equals its rows of the whole bake bit for bit: whole patch rows come from their
+    own draws of the stream (``patch_rows``), cells of a ``zero``-border patch from a window
+    one cell larger (``diamond_square.diamond_square_band``).
+    """
+    allowed = split_counts(layout)
+    if parts not in allowed:
+        shown = ", ".join(map(str, allowed if len(allowed) <= 12 else allowed[:6] + ["…"] + allowed[-3:]))
+        wrap = " (a wrap-border bake splits by whole patch rows only)" if layout.border == "wrap" else ""
+        raise ValueError(f"{param}={parts}: allowed are {shown}{wrap}")
+    n = layout.size
+    if parts <= layout.rows:
+        bounds = [index * layout.rows // parts for index in range(parts + 1)]
+        return [Part(a * n, b * n, patch_rows=(a, b)) for a, b in zip(bounds, bounds[1:])]
+    cells = parts // layout.rows
+    g = (n - 1) // cells
+    return [Part(r * n + c * g, r * n + (c + 1) * g + (c + 1 == cells), band=(r, cells, c, c + 1))
+            for r in range(layout.rows) for c in range(cells)]
+
+
+def parts_for(layout, texels_per_part):
+    """The smallest split count whose parts hold at most about ``texels_per_part`` texels."""
+    wanted = math.ceil(layout.width * layout.height / texels_per_part)
+    return next((count for count in split_counts(layout) if count >= wanted), split_counts(layout)[-1])
+
+
+def bake_part(layout, part):
+    """The heights of one :class:`Part` (its rows of :func:`bake`, bit for bit)."""
+    if part.patch_rows is not None:
+        return bake(layout, patch_rows=part.patch_rows)
+    patch_row, cells, c0, c1 = part.band
+    return ds.diamond_square_band(layout.size, np.random.default_rng(layout.seed), columns=layout.columns,
+                                  rows=layout.rows, amplitudes=layout.amplitudes, patch_row=patch_row,
+                                  cells=cells, band=(c0, c1))

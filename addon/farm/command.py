@@ -6,7 +6,6 @@
 """
 
 import argparse
-import math
 import tempfile
 from pathlib import Path
 
@@ -97,8 +96,9 @@ def add_command(subparsers):
     patchmap.add_argument("--out", required=True, help="file name of the patchmap in the output folder (.exr)")
     patchmap.add_argument("--normals", help="also write this normal map (file name in the output folder)")
     patchmap.add_argument("--parts", type=positive_int,
-                          help=f"tasks to split the bake into (default: about {PART_TEXELS // 2**20} M texels each, "
-                               "at most one per patch row)")
+                          help=f"tasks to split the bake into: 1 … rows (bands of patch rows), or, with the zero "
+                               f"border, rows × 2, 4, 8, … (cells of each patch row); default: about "
+                               f"{PART_TEXELS // 2**20} M texels each")
     add_bundle_options(patchmap, timeout=DEFAULT_BAKE_TIMEOUT, what="patchmap")
     patchmap.set_defaults(run=lambda args: write_patchmap(args, patchmap_actions), command_name="farm bake-patchmap")
 
@@ -254,6 +254,7 @@ def write_normals(args, normal_actions):
 
 def write_patchmap(args, patchmap_actions):
     from .. import patchmap_command
+    from ..core import patchmap as pm
 
     jb.check_file_name(args.out, "--out")
     if args.normals:
@@ -261,8 +262,8 @@ def write_patchmap(args, patchmap_actions):
     with tempfile.TemporaryDirectory() as scratch:  # every bake parameter checked as bake-patchmap does
         layout = patchmap_command.plan_from_args(
             args, out=Path(scratch) / args.out, normals=args.normals and Path(scratch) / args.normals).layout
-    parts = args.parts or min(layout.rows, max(1, math.ceil(layout.width * layout.height / PART_TEXELS)))
-    tasks.check_parts(parts, layout.rows)
+    parts = args.parts or pm.parts_for(layout, PART_TEXELS)
+    pm.split(layout, parts)
     default_out, values, folder = output_folder(args)
     outputs = [args.out, *(patchmap_command.level_path(args.out, n).name for n in layout.levels if n != layout.size)]
     outputs += [args.normals] if args.normals else []

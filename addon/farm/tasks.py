@@ -6,9 +6,9 @@
 ``farm patchmap-merge``  joins the parts and writes the patchmap (levels, normals) as one bake
 ``farm collect``         checks that a job's outputs exist and lists them in outputs.txt
 
-A patchmap splits into bands of whole patch rows: every patch is refined from its own draws of
-the one random stream, so a band baked alone (see ``diamond_square.band_draws``) equals the
-same rows of the whole bake bit for bit, and the merged file equals the single-process bake.
+A patchmap splits into bands of whole patch rows or, with the ``zero`` border, into cells of
+each patch row (``patchmap.split``); each part equals its rows of the whole bake bit for bit,
+so the merged file equals the single-process bake.
 """
 
 import _thread
@@ -70,19 +70,8 @@ def timeout_line(name, timeout):
     return f"bumpkit {name}: error: timed out after {timeout:g} s"
 
 
-def part_rows(rows, parts, index):
-    """(first, stop): the patch rows of part ``index`` of ``parts`` (sizes differ by at most 1)."""
-    return index * rows // parts, (index + 1) * rows // parts
-
-
 def part_path(parts_dir, index, parts):
     return Path(parts_dir) / f"part-{index:04d}-of-{parts:04d}.exr"
-
-
-def check_parts(parts, rows, param="--parts"):
-    if not 1 <= parts <= rows:
-        raise ValueError(f"{param}={parts}: must be 1 … {rows}, the number of patch rows (a part is ≥ 1 patch row)")
-    return parts
 
 
 def run_part(args):
@@ -94,15 +83,15 @@ def run_part(args):
     parts_dir.mkdir(parents=True, exist_ok=True)
     path = part_path(parts_dir, args.part, args.parts)
     layout = patchmap_command.plan_from_args(args, out=path, overwrite=True).layout
-    check_parts(args.parts, layout.rows)
+    parts = pm.split(layout, args.parts)
     if not 0 <= args.part < args.parts:
         raise ValueError(f"--part={args.part}: must be 0 … {args.parts - 1}")
-    first, stop = part_rows(layout.rows, args.parts, args.part)
-    heights = pm.bake(layout, patch_rows=(first, stop))
+    part = parts[args.part]
+    heights = pm.bake_part(layout, part)
     # A rerun bakes the same bytes and replaces the file in one rename: reruns are idempotent.
-    write_exr(path, {"Y": heights}, attributes={**layout.header(), PART_ATTRIBUTE: f"{first},{stop}"},
+    write_exr(path, {"Y": heights}, attributes={**layout.header(), PART_ATTRIBUTE: f"{part.first},{part.stop}"},
               compression="zip")
-    print(f"baked patch rows {first} … {stop - 1} of {layout.rows}: {path}")
+    print(f"baked image rows {part.first} … {part.stop - 1} of {layout.height}: {path}")
     return 0
 
 
@@ -117,21 +106,19 @@ def run_merge(args):
     # bundle), so a rerun of the merge replaces them.
     the_plan = patchmap_command.plan_from_args(args, out=out, normals=args.normals, overwrite=True)
     layout = the_plan.layout
-    check_parts(args.parts, layout.rows)
     heights = np.empty((layout.height, layout.width), np.float32)
-    for index in range(args.parts):
+    for index, part in enumerate(pm.split(layout, args.parts)):
         path = part_path(args.parts_dir, index, args.parts)
         if not path.is_file():
             raise ValueError(f"--parts-dir={str(args.parts_dir)!r}: part {index} ({path.name}) is missing; "
                              "rerun its task")
         channels, header = read_exr(path)
-        first, stop = part_rows(layout.rows, args.parts, index)
         stored = header.get(PART_ATTRIBUTE)
         stored = stored.decode() if isinstance(stored, bytes) else stored
-        if pm.Layout.from_header(header) != layout or stored != f"{first},{stop}":
+        if pm.Layout.from_header(header) != layout or stored != f"{part.first},{part.stop}":
             raise ValueError(f"--parts-dir={str(args.parts_dir)!r}: {path.name} is from another bake "
                              "(its layout or rows differ); rerun its task")
-        heights[first * layout.size:stop * layout.size] = channels["Y"]
+        heights[part.first:part.stop] = channels["Y"]
     result = patchmap_command.execute(the_plan, heights=heights)
     print(f"merged {args.parts} parts into {', '.join(str(p) for p in result['files'])}")
     return 0
