@@ -15,6 +15,7 @@ import yaml
 
 from bumpkit.addon import cli
 from bumpkit.addon.core import diamond_square as ds
+from bumpkit.addon.core import normals
 from bumpkit.addon.core import patchmap as pm
 from bumpkit.addon.exr import read_exr, read_render_passes
 from conftest import ROOT
@@ -207,3 +208,23 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
     assert status == 2 and "--size=18: must be 2^m + 1" in stderr
     assert not bundle.exists()
     assert (tmp_path / "output" / "red.exr").read_bytes() == b"the user's render"
+
+
+def test_normal_maps_of_several_heights_bake_as_tasks_equal_to_bake_normals(tmp_path):
+    from bumpkit.addon.exr import write_exr
+
+    rng = np.random.default_rng(2)
+    heights = {name: rng.random((12, 20), dtype=np.float32) for name in ("rock", "bark")}
+    for name, height in heights.items():
+        write_exr(tmp_path / f"{name}.exr", {"Y": height})
+    bundle = tmp_path / "job"
+    status, stdout, stderr = farm("bake-normals", tmp_path / "rock.exr", tmp_path / "bark.exr", "--scheme", 8,
+                                  "--strength", 3, "--wrap", "--bundle", bundle, "--run-local")
+    assert status == 0, stderr
+    assert "Normals (2 tasks), List (1 tasks)" in stdout
+    assert "Normals Height=bark.exr,Normals=bark_normals.exr: done" in stdout
+    for name, height in heights.items():
+        expected = normals.normal_map(height, scheme=8, strength=3.0, wrap=True)
+        baked, _ = read_exr(bundle / "output" / f"{name}_normals.exr")
+        assert list(baked) == ["RGB"] and baked["RGB"].tobytes() == expected.tobytes()
+    assert (bundle / "output" / "outputs.txt").read_text().split() == ["rock_normals.exr", "bark_normals.exr"]

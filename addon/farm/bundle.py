@@ -67,8 +67,9 @@ def bumpkit_action(*args):
 
 
 def timed(*args):
-    """``bumpkit ARGS`` under ``farm exec``: stopped after the job's Timeout with a one-line error."""
-    return ("farm", "exec", "--timeout", "{{Param.Timeout}}", "--", *args)
+    """``bumpkit ARGS`` under ``farm exec``: in an existing output folder, stopped after the job's
+    Timeout with a one-line error."""
+    return ("farm", "exec", "--timeout", "{{Param.Timeout}}", "--make-dir", "{{Param.OutputDir}}", "--", *args)
 
 
 def step(name, script, task_parameters=None, combination=None, depends_on=None):

@@ -123,6 +123,8 @@ def add_command(subparsers):
                                   description="Run 'bumpkit COMMAND …' in this process; after --timeout seconds it "
                                               "is stopped with a one-line error.")
     execute.add_argument("--timeout", type=positive_float, required=True, help="seconds")
+    execute.add_argument("--make-dir", action="append", default=[], metavar="DIR",
+                         help="create this folder first (e.g. the output folder on a fresh worker); repeatable")
     execute.add_argument("command", nargs=argparse.REMAINDER, metavar="-- COMMAND ...")
     execute.set_defaults(run=tasks.run_exec, command_name="farm exec")
 

@@ -13,6 +13,7 @@ so the merged file equals the single-process bake.
 
 import _thread
 import os
+import signal
 import sys
 import threading
 import traceback
@@ -25,7 +26,8 @@ from ..files import atomic_output
 OUTPUT_LIST = "outputs.txt"
 PART_ATTRIBUTE = "bumpkit_patch_rows"
 TIMEOUT_STATUS = 124
-GRACE_SECONDS = 10.0  # after the time limit, for the command to remove its temporary files
+GRACE_SECONDS = 60.0  # after the time limit, for the command to remove its temporary files (a long
+# C call, such as compressing a big EXR, sees the interrupt only when it returns)
 
 
 def run_exec(args):
@@ -36,14 +38,20 @@ def run_exec(args):
     if not argv:
         raise ValueError("COMMAND: give the Bumpkit command to run after --, e.g. -- bake-normals h.exr --out n.exr")
     name = argv[0]
+    for folder in args.make_dir:
+        Path(folder).mkdir(parents=True, exist_ok=True)
     expired = threading.Event()
 
     def stop():
         expired.set()
         _thread.interrupt_main()  # a KeyboardInterrupt lets the command's atomic writes clean up
-        threading.Timer(GRACE_SECONDS, lambda: (print(timeout_line(name, args.timeout), file=sys.stderr,
-                                                      flush=True), os._exit(TIMEOUT_STATUS))).start()
+        grace = threading.Timer(GRACE_SECONDS, lambda: (print(timeout_line(name, args.timeout), file=sys.stderr,
+                                                              flush=True), os._exit(TIMEOUT_STATUS)))
+        grace.daemon = True
+        grace.start()
 
+    # The interrupt is a KeyboardInterrupt only under Python's own SIGINT handler.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(args.timeout, stop)
     timer.daemon = True
     timer.start()
@@ -64,6 +72,7 @@ def run_exec(args):
         return 1
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
 
 
 def timeout_line(name, timeout):
