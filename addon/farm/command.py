@@ -216,7 +216,7 @@ def write_render(args, render_actions):
     copies = input_copies(args.scenes, SCENES, "SCENE", (".py", ".blend"))
     default_out, values, folder = output_folder(args)
     outputs = [f"{Path(source).stem}.{args.format}" for source, _ in copies]
-    check_outputs(folder, outputs, args.overwrite)
+    check_outputs(folder, outputs + [tasks.OUTPUT_LIST], args.overwrite)
     options = option_argv(render_actions, args)
     scene = "{{Param.BundleDir}}/" + SCENES + "/{{Task.Param.Scene}}"
     render_step = jb.step(
