@@ -271,10 +271,11 @@ class _Builder:
     def hash_node(self, seed_x, seed_y, multiplier, salt, copy=0, half=0.5):
         """One ``Bumpkit SPS Hash`` group node: (raw hash r, biased height r·half + 0.5)."""
         group = hash_group(bool(copy))
-        inputs = {"Seed X": seed_x, "Seed Y": seed_y, "Multiplier": float(multiplier),
-                  "Salt": float(salt), "Half": half}
+        inputs = {"Seed X": seed_x, "Seed Y": seed_y, "Multiplier": float(multiplier), "Half": half}
         if copy:
-            inputs["Copy"] = float(copy)
+            inputs["Key"] = float(core.copy_key(copy, salt))
+        else:
+            inputs["Salt"] = float(salt)
         node = self.g.node("ShaderNodeGroup", inputs, node_tree=group)
         return self.g.out(node, "Value"), self.g.out(node, "Height")
 
@@ -449,7 +450,7 @@ class _Builder:
 
 HASH_GROUP = "Bumpkit SPS Hash"
 NORMAL_GROUP = "Bumpkit SPS Normal"
-SUBGROUP_VERSION = 1
+SUBGROUP_VERSION = 2
 
 
 def _permute(g, x):
@@ -457,21 +458,34 @@ def _permute(g, x):
     return g.math("FLOORED_MODULO", (x * 34.0 + 1.0) * x, core.HASH_PRIME)
 
 
+def _cube_round(g, x):
+    """x³ mod 1019 (core.cube_round)."""
+    return g.math("FLOORED_MODULO", g.math("FLOORED_MODULO", x * x, core.COPY_PRIME) * x, core.COPY_PRIME)
+
+
+def _reduce_copy(g, x):
+    """x mod 1019, twice (core.reduce_copy)."""
+    return g.math("FLOORED_MODULO", g.math("FLOORED_MODULO", x, core.COPY_PRIME), core.COPY_PRIME)
+
+
 def _build_hash(tree, copy):
-    """core.rnd + Listing 8's bias: cell = floor(seed · c); r = hash(cell, salt[, copy])."""
-    for name in ("Seed X", "Seed Y", "Multiplier", "Salt", "Half") + (("Copy",) if copy else ()):
+    """core.rnd + Listing 8's bias: cell = floor(seed · c); r = hash(cell, salt) for copy 0,
+    else the copies' cube rounds from Key = core.copy_key(copy, salt)."""
+    keys = ("Key",) if copy else ("Salt",)
+    for name in ("Seed X", "Seed Y", "Multiplier", "Half") + keys:
         add_socket(tree, name, "INPUT", "NodeSocketFloat")
     add_socket(tree, "Value", "OUTPUT", "NodeSocketFloat")
     add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat")
     g = Graph(tree)
     c = g.input("Multiplier")
     ix, iy = g.floor(g.input("Seed X") * c), g.floor(g.input("Seed Y") * c)
-    a = _permute(g, g.math("FLOORED_MODULO", ix, core.HASH_PRIME))
-    b = _permute(g, a + g.math("FLOORED_MODULO", iy, core.HASH_PRIME))
-    h = _permute(g, b + g.input("Salt"))
     if copy:
-        h = _permute(g, h + g.input("Copy"))
-    r = h * float(core.HASH_SCALE)
+        h = _cube_round(g, _cube_round(g, g.input("Key") + _reduce_copy(g, ix)) + _reduce_copy(g, iy))
+        r = h * float(core.COPY_SCALE)
+    else:
+        a = _permute(g, g.math("FLOORED_MODULO", ix, core.HASH_PRIME))
+        b = _permute(g, a + g.math("FLOORED_MODULO", iy, core.HASH_PRIME))
+        r = _permute(g, b + g.input("Salt")) * float(core.HASH_SCALE)
     g.output("Value", r)
     g.output("Height", r * g.input("Half") + 0.5)
 
@@ -499,7 +513,7 @@ def _build_normal(tree):
 
 
 def hash_group(copy=False):
-    """The shared hash sub-group (with a fourth round for patch copies when ``copy``)."""
+    """The shared hash sub-group (for patch copies 1, 2, … when ``copy``)."""
     name = HASH_GROUP + (" Copy" if copy else "")
     return ensure_group(name, {"version": SUBGROUP_VERSION, "copy": bool(copy)},
                         lambda tree: _build_hash(tree, copy))

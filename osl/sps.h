@@ -5,6 +5,8 @@
 #define SPS_PRIME 289.0
 #define SPS_HASH_SCALE (1.0 / 288.0)
 #define SPS_DIFFUSE_SALT 101.0
+#define SPS_COPY_PRIME 1019.0
+#define SPS_COPY_SCALE (1.0 / 1018.0)
 #define SPS_LINEAR_MIN_TWIST 1e-3  // rad per UV unit: below, straight LINEAR strokes
 #define SPS_LINEAR_MIN_COS 1e-3
 #define SPS_RADIAL_MIN_RADIUS 1e-12
@@ -15,15 +17,30 @@ float sps_permute(float x)
     return mod((x * 34.0 + 1.0) * x, SPS_PRIME);
 }
 
-// hash of the integer cell (ix, iy) with a salt; copy > 0 adds a round (patch copies)
+// x^3 mod 1019: exact for integers x < 2 * 1019
+float sps_cube_round(float x)
+{
+    return mod(mod(x * x, SPS_COPY_PRIME) * x, SPS_COPY_PRIME);
+}
+
+// x mod 1019, twice: the second one, of a small value, is exact
+float sps_reduce_copy(float x)
+{
+    return mod(mod(x, SPS_COPY_PRIME), SPS_COPY_PRIME);
+}
+
+// hash of the integer cell (ix, iy) with a salt; copies > 0 hash afresh with cube rounds
+// keyed by the copy and the salt, independent of copy 0 and of each other
 float sps_hash(float ix, float iy, float salt, float copy)
 {
+    if (copy > 0.0) {
+        float key = sps_cube_round(sps_cube_round(sps_reduce_copy(copy)) + salt);
+        float h = sps_cube_round(sps_cube_round(key + sps_reduce_copy(ix)) + sps_reduce_copy(iy));
+        return h * SPS_COPY_SCALE;
+    }
     float a = sps_permute(mod(ix, SPS_PRIME));
     float b = sps_permute(a + mod(iy, SPS_PRIME));
-    float h = sps_permute(b + salt);
-    if (copy > 0.0)
-        h = sps_permute(h + copy);
-    return h * SPS_HASH_SCALE;
+    return sps_permute(b + salt) * SPS_HASH_SCALE;
 }
 
 // Listing 8's seed multipliers, entry j * 3 + i

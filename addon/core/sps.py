@@ -19,8 +19,8 @@ Conventions (shared by the three backends):
   along the brush (the along axis). Indices wrap: the patch is one period of a tileable
   micro-surface, so every point has four neighbours.
 - Samples come in columns of three: N = 3 is the middle column (the SPS-EM restriction of
-  Listing 10), N = 9 the whole patch (Listing 9); larger N (12 … 24 in the node group, 1089
-  for the converged reference) add independent patch copies. Copies keep the statistics of
+  Listing 10), N = 9 the whole patch (Listing 9); larger N (12 … 24 in the node group, 1080 and 8640
+  for the converged references) add independent patch copies. Copies keep the statistics of
   the micro-surface, so every N estimates the same material; a larger single patch with
   Listing 8's alternating rows would not (its interior rows see symmetric neighbours).
 
@@ -30,6 +30,14 @@ cell ``floor(seed · c_e)``: ``p(x) = ((34 x + 1) x) mod 289`` applied three tim
 an integer below 2^24, so float32 arithmetic (Math nodes, GLSL, OSL, numpy) computes it
 exactly; an error of ±289 in a modulo is harmless because ``p(x + 289) = p(x) mod 289``.
 Only a seed within rounding of a cell border can hash differently between backends.
+
+That hash is too weak to make patch copies: with x = a + 17 b, p(x) = a + 17 (b + 2a²) mod
+289, so a further round ``p(h + copy)`` is a fixed function of copy 0's value whose high digit
+follows copy 0's, and copies come out correlated. Copies 1, 2, … hash the cell afresh with
+cube rounds ``x ↦ x³ mod 1019`` (a permutation, as 3 does not divide 1018; the rounds of the
+MiMC construction, Albrecht et al. 2016), keyed by the copy and the salt: every product stays
+below 4·1019² < 2^22, so it is exact in float32 and a floored modulo of it is exact too, and
+the copies are independent draws (correlation between copies ≈ 0, tested).
 """
 
 import numpy as np
@@ -37,12 +45,15 @@ import numpy as np
 F32 = np.float32
 HASH_PRIME = 289.0
 HASH_SCALE = F32(1.0 / 288.0)  # hash value 0..288 → [0, 1]
+COPY_PRIME = 1019.0  # modulus of the copies' cube rounds (prime, 3 ∤ 1018)
+COPY_SCALE = F32(1.0 / 1018.0)  # copy hash value 0..1018 → [0, 1]
 DIFFUSE_SALT = 101.0  # salt offset of a separate diffuse patch
 
 # Listing 8's multipliers of the seed, entry e = j·n + i of the 3 × 3 patch (h[i][j] there).
 LISTING8_MULTIPLIERS = (7.21, 9.33, 11.19, 2.98, 1.0, 4.38, 3.57, 1.72, 9.61)
 MAX_STRENGTH = 1000.0  # largest Strength (the shaders clamp linked inputs to 0..this)
-MAX_SAMPLES = 288 * 9  # 288 patch copies of 9 normals
+MAX_COPIES = 1019  # copies 0 … 1018 differ (the copy index enters the cube rounds mod 1019)
+MAX_SAMPLES = MAX_COPIES * 9
 
 LINEAR_MIN_TWIST = 1e-3  # rad/UV: below it LINEAR strokes are straight (the stream function's 1/k)
 LINEAR_MIN_COS = 1e-3  # |cos φ| clamp of the LINEAR stream function (strokes along V)
@@ -62,18 +73,40 @@ def permute(x):
     return np.mod((x * F32(34.0) + F32(1.0)) * x, F32(HASH_PRIME)).astype(F32)
 
 
+def cube_round(x):
+    """``x³ mod 1019`` for float32 integers 0 ≤ x < 2·1019 (exact in float32)."""
+    x = np.asarray(x, F32)
+    p = F32(COPY_PRIME)
+    return np.mod(np.mod(x * x, p) * x, p).astype(F32)
+
+
+def reduce_copy(x):
+    """Float32 integer ``x`` (|x| < 2^24) → ``x mod 1019``; twice, as a shader's floored
+    modulo of a large x may be off by ±1019, and the second one, of a small value, is exact."""
+    p = F32(COPY_PRIME)
+    return np.mod(np.mod(np.asarray(x, F32), p), p).astype(F32)
+
+
+def copy_key(copy, salt):
+    """The first two cube rounds of a copy's hash, ``(copy³ mod 1019) + salt`` cubed: one
+    number per (copy, salt), float32 (the node group passes it to its hash as a constant)."""
+    return cube_round(cube_round(reduce_copy(copy)) + F32(salt))
+
+
 def hash_cell(ix, iy, salt, copy=0):
     """Hash of integer cell (ix, iy) (float32 arrays of integers) and ``salt`` (0..288) → [0, 1].
 
-    ``copy`` (0..288) > 0 adds a fourth round ``p(h + copy)``, which makes the independent
-    patch copies of large sample counts. Values are multiples of 1/288, float32.
+    Copy 0 (every N ≤ 9): the three ``p`` rounds, values multiples of 1/288. Copy 1 … 1018
+    (the further patches of large N): cube rounds keyed by the copy, then the salt, then the
+    cell's x and y, values multiples of 1/1018, independent of other copies. Float32.
     """
     ix, iy = np.asarray(ix, F32), np.asarray(iy, F32)
+    if copy:
+        c = cube_round(cube_round(copy_key(copy, salt) + reduce_copy(ix)) + reduce_copy(iy))
+        return (c * COPY_SCALE).astype(F32)
     a = permute(np.mod(ix, F32(HASH_PRIME)))
     b = permute(a + np.mod(iy, F32(HASH_PRIME)))
     c = permute(b + F32(salt))
-    if copy:
-        c = permute(c + F32(copy))
     return (c * HASH_SCALE).astype(F32)
 
 
@@ -133,7 +166,7 @@ def normalize(v):
 
 
 def check_samples(samples):
-    """``samples`` must be a multiple of 3 from 3 to 288·9; returns it as an int."""
+    """``samples`` must be a multiple of 3 from 3 to MAX_SAMPLES; returns it as an int."""
     if not isinstance(samples, (int, np.integer)) or samples < 3 or samples % 3 or samples > MAX_SAMPLES:
         raise ValueError(f"samples={samples!r}: allowed are multiples of 3 from 3 to {MAX_SAMPLES}")
     return int(samples)
@@ -147,15 +180,18 @@ def check_strength(strength):
     return F32(value)
 
 
-def sample_entries(samples):
+def sample_entries(samples, first_copy=0):
     """(copy p, column i, row j) of each sample, in sample order.
 
     Samples come in columns of 3 (rows j = 0, 1, 2); column c is column ``(1 + c) mod 3`` of
-    patch copy ``c // 3``. So N = 3 is the middle column of one patch (Listing 10), N = 9
-    the whole patch (Listing 9), and larger N add independent patches of the same statistics.
+    patch copy ``first_copy + c // 3``. So N = 3 is the middle column of one patch (Listing
+    10), N = 9 the whole patch (Listing 9), and larger N add independent patches of the same
+    statistics; ``first_copy`` splits a large N into passes (as the OSL script's FirstCopy).
     """
     samples = check_samples(samples)
-    return [(c // 3, (1 + c) % 3, j) for c in range(samples // 3) for j in range(3)]
+    if not isinstance(first_copy, (int, np.integer)) or not 0 <= first_copy <= MAX_COPIES - samples / 9:
+        raise ValueError(f"first_copy={first_copy!r}: allowed are 0 to {MAX_COPIES} − samples/9")
+    return [(first_copy + c // 3, (1 + c) % 3, j) for c in range(samples // 3) for j in range(3)]
 
 
 def patch_normals(h, strength, entries):
@@ -249,10 +285,10 @@ def brush_frame(uv, *, mode="GLOBAL", angle_deg=0.0, twist_deg=90.0, centre=(0.5
 
 def sps_normals(uv, *, samples=9, repeat=200.0, stretch=0.05, strength=1.0, anisotropy=1.0,
                 diffuse_ratio=1.25, separate_diffuse=False, mode="GLOBAL", angle_deg=0.0,
-                twist_deg=90.0, centre=(0.5, 0.5), direction=None, mask=None):
+                twist_deg=90.0, centre=(0.5, 0.5), direction=None, mask=None, first_copy=0):
     """Tangent-space specular and diffuse normals of the SPS patch at ``uv`` (..., 2).
 
-    ``samples``: N, a multiple of 3 (see :func:`sample_entries`). ``repeat``: hash cells per
+    ``samples``: N, a multiple of 3 (see :func:`sample_entries`, also for ``first_copy``). ``repeat``: hash cells per
     UV unit; ``stretch``: factor on the along-brush seed coordinate (Listing 9's stroke
     type; small values give long strokes). ``strength``: height scale of the specular patch
     (slope per patch texel for a height step of 1; 0 to MAX_STRENGTH, else ValueError naming
@@ -262,7 +298,7 @@ def sps_normals(uv, *, samples=9, repeat=200.0, stretch=0.05, strength=1.0, anis
     to the full patch normal (1); ``mask`` (...) in [0, 1] multiplies it (steered SPS).
     Returns (specular (..., N, 3), diffuse (..., N, 3)), float32, unit length.
     """
-    entries = sample_entries(samples)
+    entries = sample_entries(samples, first_copy)
     strength = check_strength(strength)
     c, s, along, across = brush_frame(uv, mode=mode, angle_deg=angle_deg, twist_deg=twist_deg,
                                       centre=centre, direction=direction, repeat=repeat)
