@@ -148,6 +148,50 @@ def test_hash_is_an_exact_permutation_and_patch_rows_are_biased():
     assert np.mean(other == h) < 0.05  # a patch copy is a different patch
 
 
+def per_copy_shading(uv, copies, **kwargs):
+    """Classic scaled shading of each 9-normal patch copy separately: (points, copies) float64.
+
+    Light and view are fixed in tangent space, off the mirror direction, so every point
+    estimates the same expectation and its scatter is the SPS estimate's own error.
+    """
+    light = core.normalize(F32([0.35, 0.15, 1.0]))
+    view = core.normalize(F32([-0.35, -0.1, 1.0]))
+    spec, diff = core.sps_normals(uv, samples=9 * copies, angle_deg=30.0, **kwargs)
+    each = core.classic_shading(spec[..., None, :], diff[..., None, :], light, view)[..., 0]
+    return each.astype(np.float64).reshape(len(uv), copies, 9).mean(-1)
+
+
+def test_patch_copies_are_independent_and_the_error_falls_as_one_over_root_n():
+    """Copy k once hashed p(copy 0's value + k), whose high base-17 digit follows copy 0's:
+    mean correlation 0.023 between copies (some pairs 0.8), so 1080 normals were worth a few
+    hundred. Now the copies must be uncorrelated and rel_rmse ∝ N^-1/2 against a 2160-normal mean."""
+    uv = np.random.default_rng(3).random((600, 2)).astype(F32)
+    copies = per_copy_shading(uv, 240)
+    pairs = np.corrcoef(copies.T)[~np.eye(240, dtype=bool)]
+    assert abs(pairs.mean()) < 0.005 and pairs.max() < 0.3  # sampling noise of 600 points: 0.04
+    heights = [core.height_patch((uv * 500).astype(F32), copy=k)[:, 0, 0] for k in range(40)]
+    h_pairs = np.corrcoef(heights)[~np.eye(40, dtype=bool)]
+    assert np.abs(h_pairs).max() < 0.2
+    reference = copies.mean(1)
+    counts = np.arange(3, 25, 3)
+    spec, diff = core.sps_normals(uv, samples=24, angle_deg=30.0)
+    light = core.normalize(F32([0.35, 0.15, 1.0]))
+    view = core.normalize(F32([-0.35, -0.1, 1.0]))
+    errors = []
+    for n in counts:
+        estimate = core.classic_shading(spec[:, :n], diff[:, :n], light, view)[..., 0]
+        errors.append(np.sqrt(np.mean((estimate - reference) ** 2)) / reference.mean())
+    exponent = np.polyfit(np.log(counts), np.log(errors), 1)[0]
+    assert -0.6 < exponent < -0.42, (exponent, errors)
+    # beyond one patch the copies add up as independent draws: N = 90 vs N = 9
+    ratio = (np.sqrt(np.mean((copies[:, :10].mean(1) - reference) ** 2))
+             / np.sqrt(np.mean((copies[:, 0] - reference) ** 2)))
+    assert abs(ratio / math.sqrt(9 / 90 * (1 - 90 / 2160) / (1 - 9 / 2160)) - 1) < 0.1, ratio
+    assert core.sample_entries(9, first_copy=5)[0] == (5, 1, 0)
+    with pytest.raises(ValueError, match="first_copy="):
+        core.sample_entries(18, first_copy=core.MAX_COPIES - 1)
+
+
 def test_closed_form_is_listing6_cross_products():
     rng = np.random.default_rng(1)
     h = rng.random((500, 5)).astype(F32)
@@ -163,7 +207,7 @@ def test_closed_form_is_listing6_cross_products():
 
 def test_sample_counts_share_the_statistics_and_extremes_stay_finite():
     uv = np.random.default_rng(2).random((1200, 2)).astype(F32)
-    spreads = [core.slope_spread(core.sps_normals(uv, samples=n)[0]) for n in (3, 9, 24, 1089)]
+    spreads = [core.slope_spread(core.sps_normals(uv, samples=n)[0]) for n in (3, 9, 24, 1080)]
     reference = np.array(spreads[-1])
     for spread in spreads[:-1]:
         assert np.allclose(spread, reference, rtol=0.03)
