@@ -398,6 +398,45 @@ def test_mirrored_uvs_keep_the_brush_of_their_uvs():
     check_ties([np.logical_or.reduce(bad)], "mirrored normals")
 
 
+@pytest.mark.parametrize("shape", ["cylinder", "sphere"])
+def test_angle_0_brushes_around_blenders_cylinder_and_uv_sphere(shape):
+    """Blender's cylinder and UV sphere run U around the Z axis (the Tangent node's UV mode
+    then agrees with its radial Z mode), so Angle 0 strokes run around it: the grooves tilt
+    the normals across the strokes, along Z (the streak of a lathe-brushed pot wall), and
+    Angle 90 strokes run along the axis and tilt them around it."""
+    if shape == "cylinder":
+        bpy.ops.mesh.primitive_cylinder_add(vertices=64, radius=0.8, depth=1.6, rotation=(math.pi / 2, 0.0, 0.0))
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=64, ring_count=32, radius=0.8, rotation=(math.pi / 2, 0.0, 0.0))
+    obj = bpy.context.active_object
+    obj.data.polygons.foreach_set("use_smooth", [True] * len(obj.data.polygons))
+    _, tree, _ = render.emission_material(obj=obj)
+    aovs = frame_aovs(tree)
+    for angle in (0.0, 90.0):
+        node = group_node(tree, sps.ensure(samples=9, name=f"around {angle}", sample_outputs=True),
+                          {"Angle": angle, "Repeat": 200.0})
+        for k in range(9):
+            render.aov_output(tree, node.outputs[f"Normal {k + 1}"], f"a{int(angle)}n{k}")
+            aovs[f"a{int(angle)}n{k}"] = "COLOR"
+    render.camera_ortho(2.0, distance=5.0)  # the object's Z axis (now scene −Y) runs up the image
+    result = render.render(aovs=aovs, resolution=(40, 40))
+    t, n = result.aovs["t"].astype(np.float64), result.aovs["nn"].astype(np.float64)
+    axis = np.array([0.0, -1.0, 0.0])
+    inside = (result.alpha > 0.999) & (n[..., 2] > 0.3)  # away from the silhouette (and the poles)
+    assert inside.sum() > 400
+    assert np.abs(t[inside] @ axis).max() < 0.05  # U runs around the axis
+    b = np.cross(n, t)
+    tilt = {}
+    for angle in (0, 90):
+        d = np.stack([result.aovs[f"a{angle}n{k}"] - n for k in range(9)])
+        tilt[angle] = (np.sqrt(np.mean(np.sum(d * t, -1)[:, inside] ** 2)),
+                       np.sqrt(np.mean(np.sum(d * b, -1)[:, inside] ** 2)))
+    around, along_axis = tilt[0]
+    assert along_axis > 1.8 * around, tilt  # Angle 0: normals tilt along the axis
+    around, along_axis = tilt[90]
+    assert around > 1.8 * along_axis, tilt  # Angle 90: they tilt around it
+
+
 @pytest.mark.eevee
 def test_node_group_normals_match_numpy_in_eevee():
     # EEVEE compiles slowly on software GL: the smallest group that still runs every step

@@ -10,12 +10,18 @@ ENVIRONMENT_SAMPLES samples per pixel and its error includes sampling noise, whi
 reports as ``noise_rel_rmse`` (rel_rmse between two renders with different seeds, /√2); the
 reference's passes use different seeds, so its own noise is that /√40.
 
-The converged reference (backend ``truth``) is the OSL script with 1080 normals per shading
-point: Cycles keeps at most 64 closures per point, so it is the mean of 40 renders of 27
-normals each (patch copies 0-2, 3-5, …), which is the 1080-normal mixture exactly, as a
-pixel is linear in its closure weights. Rows: the node group (``nodes``) and the OSL script
-(``osl``) at N = 3, 9, 24; the plain Principled BSDF (the cost floor) and a Principled BSDF
-with anisotropy fitted to the patch's slope spread (a look comparison, not a target).
+The converged reference (backend ``truth``) is the OSL script with many normals per shading
+point: Cycles keeps at most 64 closures per point, so it is the mean of renders of 27
+normals each (patch copies 0-2, 3-5, …), which is the mixture of all of them exactly, as a
+pixel is linear in its closure weights. The patch copies are independent draws, so the
+reference converges as 1/√(normals): in the sun scenes it has 8640 normals (320 passes) and
+the 1080-normal mean of its first 40 passes is measured against it (row ``osl-reference-1080``,
+the reference's own error); the sun + environment scene, whose sampling noise dominates,
+keeps 1080. Rows: the node group (``nodes``) at N = 3, 6, … 24 and a least-squares fit of
+log rel_rmse against log N (row ``rel_rmse-fit``, ``exponent`` −0.5 for independent
+normals), the OSL script (``osl``) at N = 3, 9, 24; the plain Principled BSDF (the cost
+floor) and a Principled BSDF with anisotropy fitted to the patch's slope spread (a look
+comparison, not a target).
 
 ``rel_rmse`` = RMSE(image − reference) / mean(reference), over the pixels the object covers;
 ``rel_rmse_4px_blocks`` the same of 4 × 4 pixel means (the look at a coarser scale).
@@ -30,8 +36,12 @@ from . import row, timed
 ERROR_METRIC = "rel_rmse"
 RESOLUTION = (48, 48)
 QUICK_RESOLUTION = (32, 32)
-REFERENCE_PASSES = 40
+REFERENCE_PASSES = 40  # 1080 normals
+LARGE_REFERENCE_PASSES = 320  # 8640 normals (sun scenes)
+QUICK_LARGE_REFERENCE_PASSES = 60
 REFERENCE_PER_PASS = 27
+NODE_SAMPLES = (3, 6, 9, 12, 15, 18, 21, 24)
+OSL_SAMPLES = (3, 9, 24)
 VALUES = {"Repeat": 200.0, "Stretch": 0.05, "Strength": 1.0, "Angle": 30.0, "Roughness": 0.25,
           "Metallic": 1.0, "Specular": 0.5}
 COLOR = (0.9, 0.75, 0.55)
@@ -133,7 +143,7 @@ def _osl_material(obj, samples, first_copy=0):
     return node
 
 
-def fitted_anisotropy(samples=1089, points=4000, seed=0):
+def fitted_anisotropy(samples=1080, points=4000, seed=0):
     """Principled (roughness, anisotropic) whose GGX lobe has the patch's slope spread.
 
     α per axis from the roughness and the RMS slope σ (Beckmann-like: σ² = α²/2):
@@ -215,33 +225,53 @@ def _nan_pixels(rgb):
     return int(np.isnan(np.asarray(rgb)).any(-1).sum())
 
 
+def power_law_exponent(counts, errors):
+    """Slope of log(error) against log(count) by least squares (−0.5 for independent samples)."""
+    return float(np.polyfit(np.log(np.asarray(counts, np.float64)), np.log(np.asarray(errors, np.float64)), 1)[0])
+
+
+def _reference(node, resolution, samples, passes):
+    """Mean of OSL renders of REFERENCE_PER_PASS normals (copies 3p … 3p + 2), p < ``passes``.
+
+    Returns (mean of the first REFERENCE_PASSES passes, mean of all, alpha, NaN mask, seconds).
+    """
+    total, seconds, nan, first = None, 0.0, np.zeros(resolution[::-1], bool), None
+    for p in range(passes):
+        node.inputs["FirstCopy"].default_value = 3 * p
+        result = _render(resolution, osl=True, samples=samples, frame=p + 1)
+        seconds += result.seconds
+        nan |= np.isnan(result.rgb).any(-1)
+        total = result.rgb.astype(np.float64) if total is None else total + result.rgb
+        if p + 1 == REFERENCE_PASSES:
+            first = np.nan_to_num(total / REFERENCE_PASSES)
+    return first, np.nan_to_num(total / passes), result.alpha, nan, seconds
+
+
 def rows(quick):
     resolution = QUICK_RESOLUTION if quick else RESOLUTION
     scenes = [("sphere", "sun")] if quick else [("sphere", "sun"), ("cylinder", "sun"), ("sphere", "sun+environment")]
     repeat = 2 if quick else 3
+    large_passes = QUICK_LARGE_REFERENCE_PASSES if quick else LARGE_REFERENCE_PASSES
     for shape, lighting in scenes:
         obj = _scene(shape, lighting)
         samples = None if lighting == "sun" else ENVIRONMENT_SAMPLES
-        # the converged reference: the mean of REFERENCE_PASSES renders of 27 normals (each pass
-        # with its own seed where there is sampling noise)
+        passes = large_passes if lighting == "sun" else REFERENCE_PASSES
         node = _osl_material(obj, REFERENCE_PER_PASS)
-        total, seconds, nan = None, 0.0, np.zeros(resolution[::-1], bool)
-        for p in range(REFERENCE_PASSES):
-            node.inputs["FirstCopy"].default_value = 3 * p
-            result = _render(resolution, osl=True, samples=samples, frame=p + 1)
-            seconds += result.seconds
-            nan |= np.isnan(result.rgb).any(-1)
-            total = result.rgb.astype(np.float64) if total is None else total + result.rgb
-        reference = np.nan_to_num(total / REFERENCE_PASSES)
-        mask = (result.alpha > 0.999) & ~nan
-        normals = REFERENCE_PASSES * REFERENCE_PER_PASS
+        small, reference, alpha, nan, seconds = _reference(node, resolution, samples, passes)
+        mask = (alpha > 0.999) & ~nan
+        normals = passes * REFERENCE_PER_PASS
         base = {"shape": shape, "lighting": lighting, "resolution": list(resolution),
                 "samples_per_pixel": samples or 1, **{k.lower(): v for k, v in VALUES.items()}}
         # no rel_rmse of its own (it is the reference), so the plot shows only what it judges
         yield row("truth", "osl-reference", {**base, "normals": normals}, {"nan_pixels": int(nan.sum())}, seconds)
+        if passes > REFERENCE_PASSES:  # the 1080-normal reference against the larger one
+            yield row("truth", "osl-reference-1080", {**base, "normals": REFERENCE_PASSES * REFERENCE_PER_PASS},
+                      {ERROR_METRIC: rel_rmse(small, reference, mask),
+                       "rel_rmse_4px_blocks": rel_rmse_blocks(small, reference, mask)},
+                      seconds * REFERENCE_PASSES / passes)
 
         def measured(backend, variant, params, osl=False):
-            frame = REFERENCE_PASSES + 1  # a seed none of the reference passes used
+            frame = passes + 1  # a seed none of the reference passes used
             time, result = timed(lambda: _render(resolution, osl=osl, samples=samples, frame=frame),
                                  repeat=repeat, warmup=1)
             rgb = result.rgb
@@ -254,9 +284,17 @@ def rows(quick):
                 metrics["nan_pixels"] += _nan_pixels(other)
             return row(backend, variant, {**base, **params}, metrics, time)
 
-        for count in (3, 9, 24):
+        node_rows = []
+        for count in NODE_SAMPLES:
             _nodes_material(obj, count)
-            yield measured("nodes", "pbr", {"samples": count})
+            node_rows.append(measured("nodes", "pbr", {"samples": count}))
+            yield node_rows[-1]
+        counts = [r["params"]["samples"] for r in node_rows]
+        yield row("nodes", "rel_rmse-fit", {**base, "samples": f"{counts[0]}-{counts[-1]}"},
+                  {"exponent": power_law_exponent(counts, [r["metrics"][ERROR_METRIC] for r in node_rows]),
+                   "exponent_4px_blocks": power_law_exponent(
+                       counts, [r["metrics"]["rel_rmse_4px_blocks"] for r in node_rows])}, 0.0)
+        for count in OSL_SAMPLES:
             _osl_material(obj, count)
             yield measured("osl", "pbr", {"samples": count}, osl=True)
         _principled_material(obj, fitted=False)
