@@ -821,7 +821,7 @@ def test_classic_mode_lit_by_a_sun_and_a_point_light_matches_numpy():
 def test_osl_and_node_shading_agree_and_reference_passes_add_up():
     """Lit shading, not only normals: the OSL closure sum equals the node group's at N = 24,
     for a metal and for Metallic 0.3 (so the diffuse lobes are compared too), and OSL at N = 27 equals the mean of three 9-normal passes (how the bench builds its
-    1080-normal reference)."""
+    references)."""
     from bumpkit.addon.bench import sps as bench
 
     obj = bench._scene("sphere")
