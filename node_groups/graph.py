@@ -13,8 +13,15 @@ nodes (when either side is a vector), so an unrolled loop is an ordinary Python 
 
 New nodes are placed in columns by their depth in the graph, so the result is readable in
 the editor. Infrastructure only: the techniques live in their own builder modules.
+
+Build time: every edit of a node tree through the Python API (a new node, a link, a property)
+makes Blender update the whole tree, so an edit costs time in proportion to the nodes already
+in it and a flat unrolled loop of N stages builds in O(N²). :meth:`Graph.repeat` builds a loop
+body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, so each tree stays
+small; renders compile the same nodes as the flat loop (group nodes are inlined).
 """
 
+import hashlib
 import json
 from dataclasses import dataclass
 
@@ -208,6 +215,31 @@ class Graph:
     def length(self, a): return self.vmath("LENGTH", a)
     def scale(self, vector, factor): return self.vmath("SCALE", vector, factor)
 
+    # loops ----------------------------------------------------------------------------------
+    def repeat(self, times, name, options, body, state, shared):
+        """The state after ``times`` steps of an unrolled loop, as a dict of S.
+
+        ``body(g, state, shared)`` builds one step into graph ``g`` from dicts of S and returns
+        the next state: the keys of ``state``, plus any extra outputs (of the last step).
+        ``shared`` holds the values every step reads. ``name`` and ``options`` (JSON-able:
+        everything ``body`` depends on besides its inputs) name the step's group and decide when
+        it is reused. Numbers in ``state`` or ``shared`` become Value nodes.
+        """
+        state = {key: self._socket_value(value) for key, value in state.items()}
+        if times == 0:
+            return state
+        shared = {key: self._socket_value(value) for key, value in shared.items()}
+        step = _step_group(name, options, body, state, shared)
+        result = state
+        for count in sorted(_powers_of_two(times), reverse=True):
+            carried = {key: result[key] for key in state}
+            node = self.node("ShaderNodeGroup", {**carried, **shared}, node_tree=_repeated_group(step, count))
+            result = {socket.name: S(self, socket) for socket in node.outputs if socket.bl_idname != "NodeSocketVirtual"}
+        return result
+
+    def _socket_value(self, value):
+        return value if isinstance(value, S) else self.value(float(value))
+
     # group interface ----------------------------------------------------------------------
     def input(self, name):
         if self._group_in is None:
@@ -277,12 +309,97 @@ def ensure_group(name, options, build):
     return tree
 
 
-def count_nodes(tree, *, recursive=True):
-    """Number of nodes by ``bl_idname`` (frames and reroutes included), inside nested groups too."""
-    counts = {}
+REPEAT_TAG = "bumpkit_repeat"  # on the groups of Graph.repeat: their nodes count as their user's own
+
+
+def _socket_type(value):
+    return "NodeSocketVector" if value.is_vector else "NodeSocketFloat"
+
+
+def _powers_of_two(number):
+    return [1 << bit for bit in range(number.bit_length()) if number >> bit & 1]
+
+
+def _step_group(name, options, body, state, shared):
+    """The group of one loop step: inputs ``state`` then ``shared``, outputs what ``body`` returns."""
+    inputs = [(key, _socket_type(value)) for key, value in (*state.items(), *shared.items())]
+    if len({key for key, _ in inputs}) != len(inputs):
+        raise ValueError(f"repeat {name!r}: state and shared values need distinct names, got {[k for k, _ in inputs]}")
+    signature = {"options": options, "inputs": inputs}
+    digest = hashlib.sha1(json.dumps(signature, sort_keys=True).encode()).hexdigest()[:8]
+
+    def build(tree):
+        for key, socket_type in inputs:
+            add_socket(tree, key, "INPUT", socket_type)
+        g = Graph(tree)
+        result = body(g, {key: g.input(key) for key in state}, {key: g.input(key) for key in shared})
+        result = {key: g._socket_value(value) for key, value in result.items()}
+        if set(state) - set(result) or set(shared) & set(result):
+            raise ValueError(f"repeat {name!r}: the step must return every state value ({', '.join(state)}) "
+                             f"and no shared one ({', '.join(shared)}), got {', '.join(result)}")
+        for key, value in result.items():
+            add_socket(tree, key, "OUTPUT", _socket_type(value))
+        for key, value in result.items():
+            g.output(key, value)
+        tree[REPEAT_TAG] = 1
+
+    return ensure_group(f"{name} {digest}", signature, build)
+
+
+def _repeated_group(step, times):
+    """``step`` applied ``times`` (a power of two) times: two groups of ``times / 2`` in a row."""
+    if times == 1:
+        return step
+
+    def build(tree):
+        half = _repeated_group(step, times // 2)
+        for item in step.interface.items_tree:
+            add_socket(tree, item.name, item.in_out, item.socket_type)
+        g = Graph(tree)
+        inputs = {item.name: g.input(item.name) for item in step.interface.items_tree if item.in_out == "INPUT"}
+        first = g.node("ShaderNodeGroup", inputs, node_tree=half)
+        carried = {socket.name: g.out(first, socket.name) for socket in first.outputs if socket.name in inputs}
+        second = g.node("ShaderNodeGroup", {**inputs, **carried}, node_tree=half)
+        for item in step.interface.items_tree:
+            if item.in_out == "OUTPUT":
+                g.output(item.name, g.out(second, item.name))
+        tree[REPEAT_TAG] = 1
+
+    return ensure_group(f"{step.name} ×{times}", {"step": step.name, "step_options": step["bumpkit_options"],
+                                                  "times": times}, build)
+
+
+def called_groups(tree):
+    """The groups the Group nodes of ``tree`` use, seen through the groups of :meth:`Graph.repeat`."""
+    called = set()
     for node in tree.nodes:
+        inner = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
+        if inner is not None:
+            called |= called_groups(inner) if inner.get(REPEAT_TAG) else {inner}
+    return called
+
+
+def count_nodes(tree, *, recursive=True):
+    """Number of nodes by ``bl_idname`` (frames and reroutes included), inside nested groups too.
+
+    The groups of :meth:`Graph.repeat` count as the nodes they hold, at each use (their group
+    nodes and Group Input/Output nodes are not counted), also with ``recursive=False``: the
+    same figures as the loop built flat, which is what a render compiles.
+    """
+    counts = {}
+
+    def add(more):
+        for key, value in more.items():
+            counts[key] = counts.get(key, 0) + value
+
+    for node in tree.nodes:
+        inner = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
+        if inner is not None and inner.get(REPEAT_TAG):
+            add(count_nodes(inner, recursive=recursive))
+            continue
+        if tree.get(REPEAT_TAG) and node.bl_idname in ("NodeGroupInput", "NodeGroupOutput"):
+            continue
         counts[node.bl_idname] = counts.get(node.bl_idname, 0) + 1
-        if recursive and node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None:
-            for key, value in count_nodes(node.node_tree).items():
-                counts[key] = counts.get(key, 0) + value
+        if recursive and inner is not None:
+            add(count_nodes(inner))
     return counts

@@ -38,6 +38,7 @@ from ..addon.core import pom as core
 from .graph import Graph, Param, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit POM"
+STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
 DEPTH_UNITS = ("UV", "SCENE")
 INTERPOLATIONS = ("Linear", "Closest", "Cubic", "Smart")
 
@@ -169,6 +170,21 @@ def _parallax(g, direction, depth, tile):
     return g.combine(du, dv, 0.0)
 
 
+def _readers(g, source, clamp_uv, p, ref, uv0):
+    """``sample(uv)``: the height at ``uv`` (clamped to the tile with ``clamp_uv``); ``at(h)``: the
+    UV where the ray is at height ``h`` (``uv0 + p·(h - ref)``), both built into ``g``."""
+
+    def sample(uv):
+        if clamp_uv:
+            uv = g.vmath("MAXIMUM", g.vmath("MINIMUM", uv, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+        return g.out(g.node("ShaderNodeGroup", [uv], node_tree=source, label="Height"), "Height")
+
+    def at(h):
+        return g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
+
+    return sample, at
+
+
 def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
               clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
               interpolation="Linear", spare_stages="freeze"):
@@ -197,14 +213,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
                       g.max(g.input(LOD_LENGTH.name), 1e-6), clamp=True)
         p = g.scale(p, 1.0 - fade)
 
-    def sample(uv):
-        if clamp_uv:
-            uv = g.vmath("MAXIMUM", g.vmath("MINIMUM", uv, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
-        return g.out(g.node("ShaderNodeGroup", [uv], node_tree=source, label="Height"), "Height")
-
-    def at(h):
-        return g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
-
+    sample, at = _readers(g, source, clamp_uv, p, ref, uv0)
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
     min_steps = g.min(g.max(g.input(MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
@@ -216,21 +225,29 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     h = g.value(1.0, label="h = 1")
     f = h - sample(at(h))
     w = delta
-    for _ in range(max_steps):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
-        go = g.greater(f, 0.0)
+
+    def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
+        sample, at = _readers(sg, source, clamp_uv, shared["p"], shared["ref"], shared["uv0"])
+        h, f = state["h"], state["f"]
+        go = sg.greater(f, 0.0)
         if spare_stages == "halve":
-            half = w * 0.5
-            probe = g.max(h + half * g.math("MULTIPLY_ADD", go, -3.0, 1.0), 0.0)  # h - Δ or b + w/2
+            half = state["w"] * 0.5
+            probe = sg.max(h + half * sg.math("MULTIPLY_ADD", go, -3.0, 1.0), 0.0)  # h - Δ or b + w/2
             f_probe = probe - sample(at(probe))
-            keep = g.greater(g.greater(f_probe, 0.0), go)  # frozen and the midpoint above: b stays
-            h, f = g.math("MULTIPLY_ADD", keep, h - probe, probe), g.math("MULTIPLY_ADD", keep, f - f_probe, f_probe)
-            w = g.math("MULTIPLY_ADD", go, half, half)
-            uv = None
-        else:
-            h = g.max(g.math("MULTIPLY_ADD", go, minus_delta, h), 0.0)
-            uv = at(h)
-            f = h - sample(uv)
-    hit_b, f_b = h, f
+            keep = sg.greater(sg.greater(f_probe, 0.0), go)  # frozen and the midpoint above: b stays
+            return {"h": sg.math("MULTIPLY_ADD", keep, h - probe, probe),
+                    "f": sg.math("MULTIPLY_ADD", keep, f - f_probe, f_probe),
+                    "w": sg.math("MULTIPLY_ADD", go, half, half)}
+        h = sg.max(sg.math("MULTIPLY_ADD", go, shared["minus_delta"], h), 0.0)
+        uv = at(h)
+        return {"h": h, "f": h - sample(uv), "uv": uv}
+
+    halve = spare_stages == "halve"
+    searched = g.repeat(max_steps, STAGE_GROUP_NAME,
+                        {"spare_stages": spare_stages, "height": source.name, "clamp_uv": bool(clamp_uv)}, stage,
+                        state={"h": h, "f": f, **({"w": w} if halve else {})},
+                        shared={"p": p, "ref": ref, "uv0": uv0, **({} if halve else {"minus_delta": minus_delta})})
+    hit_b, f_b, w, uv = searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
 
     if refinement == "none":
         hit, uv_hit = hit_b, (uv if uv is not None else at(hit_b))

@@ -12,6 +12,7 @@ from bumpkit.addon.exr import write_exr
 from bumpkit.node_groups.brick_wall import brick_wall_material
 from bumpkit.node_groups.dspatch_variation import (brick_variation_height, image_variation_height,
                                                   patch_heightmap_group)
+from bumpkit.node_groups.graph import called_groups
 from imagetest import assert_image_close, nonfinite_pixels
 
 LAYOUT = patchmap.make_layout(size=17, count=(3, 2), seed=5)
@@ -159,7 +160,7 @@ def test_brick_wall_with_dspatch(patch_image, target):
     plain = _wall_render(plane)
     result = _wall_render(plane, dspatch=dict(image=image, layout=LAYOUT, target=target, intensity=0.1))
     tracer = bpy.data.node_groups["Brick Wall Tracing"]
-    sources = {n.node_tree.name for n in tracer.nodes if n.bl_idname == "ShaderNodeGroup"}
+    sources = {group.name for group in called_groups(tracer)}
     assert sources == ({"Brick Wall DSPatch Height"} if target == "height" else {"Brick Wall Height"})
     covered = result.alpha > 0.5
     assert nonfinite_pixels(result.combined) == (0, 0) and covered.sum() > 400
