@@ -10,10 +10,18 @@ duplicated).
 
 Technique modules are listed in ``GENERATOR_MODULES``; each defines ``GENERATORS``, a tuple of
 :class:`Generator`.
+
+In the sidebar a change rebuilds once it has settled: a property update fires at every step of
+a slider drag, so the rebuild waits until no change came for :data:`REBUILD_DELAY` seconds
+(a timer), and shows the wait cursor while it runs. Without a window (scripts, background
+renders) a change rebuilds at once.
 """
 
 import importlib
+import json
 import re
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import bpy
@@ -258,22 +266,128 @@ def rebuild(material):
 
     Settings that cannot work together raise ``ValueError`` before the material changes.
     """
+    pending.discard(material.name)
     generator, values = stored_values(material)
     backend, _ = resolve_backend(generator, material.bumpkit.backend, bpy.context.scene)
     if generator.validate is not None:
         generator.validate(values, backend)
     generator.build(material, values, backend, material.bumpkit.light)
+    material[BUILT] = settings_signature(material)
 
 
-def _on_change(settings, _context):
+BUILT = "bumpkit_built"  # on a material: the settings it was last built from (settings_signature)
+
+
+def settings_signature(material):
+    """The material's generator settings as one string (data-blocks by name)."""
+    _, values = stored_values(material)
+    settings = material.bumpkit
+    named = {key: getattr(value, "name", value) for key, value in values.items()}
+    return json.dumps([settings.generator, settings.backend, getattr(settings.light, "name", None), named],
+                      sort_keys=True, default=str)
+
+
+def rebuild_and_report(material):
+    """:func:`rebuild` with the wait cursor on every window; a ``ValueError`` goes to the
+    material's ``problem`` (the sidebar shows it) and leaves the material as it was."""
+    with wait_cursor():
+        try:
+            rebuild(material)
+            material.bumpkit.problem = ""
+        except ValueError as error:
+            material.bumpkit.problem = str(error)
+
+
+@contextmanager
+def wait_cursor():
+    """The wait cursor on every window while the block runs (none without windows)."""
+    manager = bpy.context.window_manager
+    windows = list(manager.windows) if manager is not None else []
+    for window in windows:
+        window.cursor_modal_set("WAIT")
+    try:
+        yield
+    finally:
+        for window in windows:
+            window.cursor_modal_restore()
+
+
+REBUILD_DELAY = 0.3  # seconds without a change before a sidebar change rebuilds: a drag has ended
+
+
+class RebuildQueue:
+    """Names of materials waiting for a rebuild, each due ``delay`` seconds after its last change.
+
+    ``clock()`` gives seconds (``time.monotonic`` by default).
+    """
+
+    def __init__(self, delay, clock=time.monotonic):
+        self.delay, self.clock = delay, clock
+        self._changed = {}  # name → time of the last change
+
+    def touch(self, name):
+        self._changed[name] = self.clock()
+
+    def discard(self, name):
+        self._changed.pop(name, None)
+
+    def __contains__(self, name):
+        return name in self._changed
+
+    def pop_due(self):
+        """The names whose last change is at least ``delay`` old, removed from the queue."""
+        now = self.clock()
+        due = [name for name, changed in self._changed.items() if now - changed >= self.delay]
+        for name in due:
+            del self._changed[name]
+        return due
+
+    def pop_all(self):
+        names, self._changed = list(self._changed), {}
+        return names
+
+    def wait(self):
+        """Seconds until the next name is due, or ``None`` when the queue is empty."""
+        if not self._changed:
+            return None
+        return max(0.0, min(self._changed.values()) + self.delay - self.clock())
+
+
+pending = RebuildQueue(REBUILD_DELAY)
+defer_rebuilds = None  # None: defer in the user interface (not in background); True/False: always/never
+
+
+def _rebuild_materials(names):
+    for name in names:
+        material = bpy.data.materials.get(name)
+        if material is not None and material.library is None and material.bumpkit.generator:
+            rebuild_and_report(material)
+
+
+def run_due_rebuilds():
+    """The timer: rebuild what is due; returns the seconds to the next call (``None``: done)."""
+    _rebuild_materials(pending.pop_due())
+    return pending.wait()
+
+
+def flush_rebuilds():
+    """Rebuild every waiting material now (before a save, say)."""
+    _rebuild_materials(pending.pop_all())
+
+
+def _on_change(settings, context):
     material = settings.id_data
     if getattr(material.bumpkit, "updating", False) or not material.bumpkit.generator:
         return
-    try:
-        rebuild(material)
-        material.bumpkit.problem = ""
-    except ValueError as error:  # the sidebar shows it; the material stays as it was
-        material.bumpkit.problem = str(error)
+    defer = defer_rebuilds
+    if defer is None:
+        defer = not bpy.app.background and getattr(context, "window", None) is not None
+    if not defer:
+        rebuild_and_report(material)
+        return
+    pending.touch(material.name)
+    if not bpy.app.timers.is_registered(run_due_rebuilds):
+        bpy.app.timers.register(run_due_rebuilds, first_interval=pending.delay)
 
 
 # ------------------------------------------------------------------------------------------
@@ -342,12 +456,24 @@ def _is_light(_settings, obj):
 
 
 @bpy.app.handlers.persistent
+def _rebuild_after_undo(*_args):
+    """Undo can return to a step saved while a rebuild was still waiting: rebuild what differs."""
+    for material in bpy.data.materials:
+        if (material.get(TAG) and material.library is None and material.bumpkit.generator
+                and material.get(BUILT) != settings_signature(material)):
+            _on_change(material.bumpkit, bpy.context)
+
+
+@bpy.app.handlers.persistent
 def _leave_out_unused_on_save(*_args):
+    flush_rebuilds()  # a file keeps materials as their settings say
     remove_unused()
 
 
 def register():
     bpy.app.handlers.save_pre.append(_leave_out_unused_on_save)
+    bpy.app.handlers.undo_post.append(_rebuild_after_undo)
+    bpy.app.handlers.redo_post.append(_rebuild_after_undo)
     annotations = {
         "generator": bpy.props.StringProperty(name="Generator", description="The generator that made this material"),
         "backend": bpy.props.EnumProperty(name="Backend", items=BACKENDS, default="AUTO", update=_on_change,
@@ -371,6 +497,12 @@ def register():
 
 
 def unregister():
+    if bpy.app.timers.is_registered(run_due_rebuilds):
+        bpy.app.timers.unregister(run_due_rebuilds)
+    pending.pop_all()
+    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
+        if _rebuild_after_undo in handlers:
+            handlers.remove(_rebuild_after_undo)
     if _leave_out_unused_on_save in bpy.app.handlers.save_pre:
         bpy.app.handlers.save_pre.remove(_leave_out_unused_on_save)
     del bpy.types.Material.bumpkit

@@ -17,8 +17,9 @@ the editor. Infrastructure only: the techniques live in their own builder module
 Build time: every edit of a node tree through the Python API (a new node, a link, a property)
 makes Blender update the whole tree, so an edit costs time in proportion to the nodes already
 in it and a flat unrolled loop of N stages builds in O(N²). :meth:`Graph.repeat` builds a loop
-body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, so each tree stays
-small; renders compile the same nodes as the flat loop (group nodes are inlined).
+body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, and
+:meth:`Graph.call` reuses one group for steps that differ only in constants, so each tree
+stays small; renders compile the same nodes as the flat build (group nodes are inlined).
 """
 
 import hashlib
@@ -215,27 +216,54 @@ class Graph:
     def length(self, a): return self.vmath("LENGTH", a)
     def scale(self, vector, factor): return self.vmath("SCALE", vector, factor)
 
-    # loops ----------------------------------------------------------------------------------
+    # functions and loops ------------------------------------------------------------------
+    def call(self, name, options, body, inputs):
+        """The outputs of ``body`` built once into a group and used here, as a dict of S.
+
+        ``body(g, inputs)`` builds into graph ``g`` from a dict of S (float or vector sockets)
+        and returns a dict of outputs. ``inputs`` maps names to S or numbers (a number sets the
+        socket, so calls with different constants share the group). ``name`` and ``options``
+        (JSON-able: everything ``body`` depends on besides its inputs) name the group and decide
+        when it is reused.
+        """
+        kinds = {key: _socket_type(value) for key, value in inputs.items()}
+        node = self.node("ShaderNodeGroup", inputs, node_tree=_function_group(name, options, body, kinds))
+        return self._outputs(node)
+
     def repeat(self, times, name, options, body, state, shared):
         """The state after ``times`` steps of an unrolled loop, as a dict of S.
 
         ``body(g, state, shared)`` builds one step into graph ``g`` from dicts of S and returns
         the next state: the keys of ``state``, plus any extra outputs (of the last step).
-        ``shared`` holds the values every step reads. ``name`` and ``options`` (JSON-able:
-        everything ``body`` depends on besides its inputs) name the step's group and decide when
-        it is reused. Numbers in ``state`` or ``shared`` become Value nodes.
+        ``shared`` holds the values every step reads; ``name`` and ``options`` as for
+        :meth:`call`. Numbers in ``state`` or ``shared`` become Value nodes.
         """
         state = {key: self._socket_value(value) for key, value in state.items()}
         if times == 0:
             return state
         shared = {key: self._socket_value(value) for key, value in shared.items()}
-        step = _step_group(name, options, body, state, shared)
+        if set(state) & set(shared):
+            raise ValueError(f"repeat {name!r}: state and shared values need distinct names, "
+                             f"got {', '.join(state)} and {', '.join(shared)}")
+
+        def step_body(g, values):
+            result = body(g, {key: values[key] for key in state}, {key: values[key] for key in shared})
+            if set(state) - set(result) or set(shared) & set(result):
+                raise ValueError(f"repeat {name!r}: the step must return every state value ({', '.join(state)}) "
+                                 f"and no shared one ({', '.join(shared)}), got {', '.join(result)}")
+            return result
+
+        kinds = {key: _socket_type(value) for key, value in (*state.items(), *shared.items())}
+        step = _function_group(name, options, step_body, kinds)
         result = state
         for count in sorted(_powers_of_two(times), reverse=True):
             carried = {key: result[key] for key in state}
             node = self.node("ShaderNodeGroup", {**carried, **shared}, node_tree=_repeated_group(step, count))
-            result = {socket.name: S(self, socket) for socket in node.outputs if socket.bl_idname != "NodeSocketVirtual"}
+            result = self._outputs(node)
         return result
+
+    def _outputs(self, node):
+        return {socket.name: S(self, socket) for socket in node.outputs if socket.bl_idname != "NodeSocketVirtual"}
 
     def _socket_value(self, value):
         return value if isinstance(value, S) else self.value(float(value))
@@ -309,39 +337,35 @@ def ensure_group(name, options, build):
     return tree
 
 
-REPEAT_TAG = "bumpkit_repeat"  # on the groups of Graph.repeat: their nodes count as their user's own
+INLINE_TAG = "bumpkit_inline"  # on the groups of Graph.call and Graph.repeat: nodes of their user
 
 
 def _socket_type(value):
-    return "NodeSocketVector" if value.is_vector else "NodeSocketFloat"
+    if isinstance(value, S):
+        return "NodeSocketVector" if value.is_vector else "NodeSocketFloat"
+    return "NodeSocketVector" if hasattr(value, "__len__") else "NodeSocketFloat"
 
 
 def _powers_of_two(number):
     return [1 << bit for bit in range(number.bit_length()) if number >> bit & 1]
 
 
-def _step_group(name, options, body, state, shared):
-    """The group of one loop step: inputs ``state`` then ``shared``, outputs what ``body`` returns."""
-    inputs = [(key, _socket_type(value)) for key, value in (*state.items(), *shared.items())]
-    if len({key for key, _ in inputs}) != len(inputs):
-        raise ValueError(f"repeat {name!r}: state and shared values need distinct names, got {[k for k, _ in inputs]}")
-    signature = {"options": options, "inputs": inputs}
+def _function_group(name, options, body, kinds):
+    """The group of ``body`` with inputs named and typed by ``kinds`` (name → socket type)."""
+    signature = {"options": options, "inputs": list(kinds.items())}
     digest = hashlib.sha1(json.dumps(signature, sort_keys=True).encode()).hexdigest()[:8]
 
     def build(tree):
-        for key, socket_type in inputs:
+        for key, socket_type in kinds.items():
             add_socket(tree, key, "INPUT", socket_type)
         g = Graph(tree)
-        result = body(g, {key: g.input(key) for key in state}, {key: g.input(key) for key in shared})
+        result = body(g, {key: g.input(key) for key in kinds})
         result = {key: g._socket_value(value) for key, value in result.items()}
-        if set(state) - set(result) or set(shared) & set(result):
-            raise ValueError(f"repeat {name!r}: the step must return every state value ({', '.join(state)}) "
-                             f"and no shared one ({', '.join(shared)}), got {', '.join(result)}")
         for key, value in result.items():
             add_socket(tree, key, "OUTPUT", _socket_type(value))
         for key, value in result.items():
             g.output(key, value)
-        tree[REPEAT_TAG] = 1
+        tree[INLINE_TAG] = 1
 
     return ensure_group(f"{name} {digest}", signature, build)
 
@@ -363,28 +387,29 @@ def _repeated_group(step, times):
         for item in step.interface.items_tree:
             if item.in_out == "OUTPUT":
                 g.output(item.name, g.out(second, item.name))
-        tree[REPEAT_TAG] = 1
+        tree[INLINE_TAG] = 1
 
     return ensure_group(f"{step.name} ×{times}", {"step": step.name, "step_options": step["bumpkit_options"],
                                                   "times": times}, build)
 
 
 def called_groups(tree):
-    """The groups the Group nodes of ``tree`` use, seen through the groups of :meth:`Graph.repeat`."""
+    """The groups the Group nodes of ``tree`` use, seen through those of :meth:`Graph.call` and
+    :meth:`Graph.repeat`."""
     called = set()
     for node in tree.nodes:
         inner = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
         if inner is not None:
-            called |= called_groups(inner) if inner.get(REPEAT_TAG) else {inner}
+            called |= called_groups(inner) if inner.get(INLINE_TAG) else {inner}
     return called
 
 
 def count_nodes(tree, *, recursive=True):
     """Number of nodes by ``bl_idname`` (frames and reroutes included), inside nested groups too.
 
-    The groups of :meth:`Graph.repeat` count as the nodes they hold, at each use (their group
-    nodes and Group Input/Output nodes are not counted), also with ``recursive=False``: the
-    same figures as the loop built flat, which is what a render compiles.
+    The groups of :meth:`Graph.call` and :meth:`Graph.repeat` count as the nodes they hold, at
+    each use (their group nodes and Group Input/Output nodes are not counted), also with
+    ``recursive=False``: the same figures as built flat, which is what a render compiles.
     """
     counts = {}
 
@@ -394,10 +419,10 @@ def count_nodes(tree, *, recursive=True):
 
     for node in tree.nodes:
         inner = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
-        if inner is not None and inner.get(REPEAT_TAG):
+        if inner is not None and inner.get(INLINE_TAG):
             add(count_nodes(inner, recursive=recursive))
             continue
-        if tree.get(REPEAT_TAG) and node.bl_idname in ("NodeGroupInput", "NodeGroupOutput"):
+        if tree.get(INLINE_TAG) and node.bl_idname in ("NodeGroupInput", "NodeGroupOutput"):
             continue
         counts[node.bl_idname] = counts.get(node.bl_idname, 0) + 1
         if recursive and inner is not None:

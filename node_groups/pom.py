@@ -170,19 +170,20 @@ def _parallax(g, direction, depth, tile):
     return g.combine(du, dv, 0.0)
 
 
-def _readers(g, source, clamp_uv, p, ref, uv0):
-    """``sample(uv)``: the height at ``uv`` (clamped to the tile with ``clamp_uv``); ``at(h)``: the
-    UV where the ray is at height ``h`` (``uv0 + p·(h - ref)``), both built into ``g``."""
+def _sampler(g, source, clamp_uv):
+    """``sample(uv)`` built into ``g``: the height at ``uv``, clamped to the tile with ``clamp_uv``."""
 
     def sample(uv):
         if clamp_uv:
             uv = g.vmath("MAXIMUM", g.vmath("MINIMUM", uv, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
         return g.out(g.node("ShaderNodeGroup", [uv], node_tree=source, label="Height"), "Height")
 
-    def at(h):
-        return g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
+    return sample
 
-    return sample, at
+
+def _ray(g, p, ref, uv0):
+    """``at(h)`` built into ``g``: the UV where the ray is at height ``h``, ``uv0 + p·(h - ref)``."""
+    return lambda h: g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
 
 
 def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
@@ -213,7 +214,12 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
                       g.max(g.input(LOD_LENGTH.name), 1e-6), clamp=True)
         p = g.scale(p, 1.0 - fade)
 
-    sample, at = _readers(g, source, clamp_uv, p, ref, uv0)
+    sample, at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
+    reads = {"height": source.name, "clamp_uv": bool(clamp_uv)}  # what a step group's reads depend on
+    ray = {"p": p, "ref": ref, "uv0": uv0}
+
+    def step_readers(sg, shared):
+        return _sampler(sg, source, clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
     min_steps = g.min(g.max(g.input(MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
@@ -227,7 +233,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
-        sample, at = _readers(sg, source, clamp_uv, shared["p"], shared["ref"], shared["uv0"])
+        sample, at = step_readers(sg, shared)
         h, f = state["h"], state["f"]
         go = sg.greater(f, 0.0)
         if spare_stages == "halve":
@@ -243,10 +249,9 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
         return {"h": h, "f": h - sample(uv), "uv": uv}
 
     halve = spare_stages == "halve"
-    searched = g.repeat(max_steps, STAGE_GROUP_NAME,
-                        {"spare_stages": spare_stages, "height": source.name, "clamp_uv": bool(clamp_uv)}, stage,
+    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads}, stage,
                         state={"h": h, "f": f, **({"w": w} if halve else {})},
-                        shared={"p": p, "ref": ref, "uv0": uv0, **({} if halve else {"minus_delta": minus_delta})})
+                        shared={**ray, **({} if halve else {"minus_delta": minus_delta})})
     hit_b, f_b, w, uv = searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
 
     if refinement == "none":
@@ -254,26 +259,36 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     elif refinement == "binary":
         a = g.min(hit_b + w, 1.0)
         c, w = (a + hit_b) * 0.5, (a - hit_b) * 0.5
-        for _ in range(refine_steps):
-            above = g.greater(c - sample(at(c)), 0.0)
-            w = w * 0.5
-            c = c + w * g.math("MULTIPLY_ADD", above, -2.0, 1.0)
-        hit = c
+
+        def halving(sg, state, shared):
+            sample, at = step_readers(sg, shared)
+            c, w = state["c"], state["w"] * 0.5
+            above = sg.greater(c - sample(at(c)), 0.0)
+            return {"c": c + w * sg.math("MULTIPLY_ADD", above, -2.0, 1.0), "w": w}
+
+        hit = g.repeat(refine_steps, f"{GROUP_NAME} Halving", reads, halving, state={"c": c, "w": w}, shared=ray)["c"]
         uv_hit = at(hit)
     else:
         a = g.min(hit_b + w, 1.0)
         f_a = a - sample(at(a))
-        for _ in range(refine_steps if refinement == "secant" else 0):
-            tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-            m = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
+
+        def secant(sg, state, shared):
+            sample, at = step_readers(sg, shared)
+            a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
+            tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
+            m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
             f_m = m - sample(at(m))
-            above = g.greater(f_m, 0.0)
+            above = sg.greater(f_m, 0.0)
             below = 1.0 - above
 
             def pick(x_above, x_below):  # exact select: one product is 0, the other × 1
-                return g.math("MULTIPLY_ADD", x_above, above, x_below * below)
+                return sg.math("MULTIPLY_ADD", x_above, above, x_below * below)
 
-            a, f_a, hit_b, f_b = pick(m, a), pick(f_m, f_a), pick(hit_b, m), pick(f_b, f_m)
+            return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
+
+        refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads, secant,
+                           state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=ray)
+        a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
         tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)
         hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
         uv_hit = at(hit)
@@ -294,11 +309,27 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
         q = _parallax(g, unit, depth, tile)
         rise = 1.0 - hit
         sharp = g.input(SHARPNESS.name)
-        worst = None
-        for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
-            up = rise * float(j / shadow_steps)
-            blocker = (sample(g.vmath("MULTIPLY_ADD", q, up, uv_hit)) - (hit + up)) * sharp * float(weight)
-            worst = blocker if worst is None else g.max(worst, blocker)
+
+        def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
+            up = v["rise"] * v["fraction"]
+            return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
+
+        def deeper(sg, v):
+            return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
+
+        def march(sg, along):  # samples differ only in constants: one group called per sample
+            worst = None
+            for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
+                constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
+                if worst is None:
+                    worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
+                else:
+                    worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads, deeper,
+                                    {"worst": worst, **along, **constants})["worst"]
+            return {"worst": worst}
+
+        along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
+        worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads}, march, along)["worst"]
         lit = g.greater(unit.z, 0.0)
         g.output("Shadow", (1.0 - g.clamp(worst)) * lit)
     else:

@@ -28,6 +28,7 @@ def build_tint(material, values, backend, light):
     tree.links.new(scale.outputs[0], emission.inputs["Color"])
     tree.links.new(emission.outputs[0], output.inputs["Surface"])
     material["built_for"] = backend
+    material["builds"] = material.get("builds", 0) + 1
 
 
 TINT = gen.Generator(
@@ -205,3 +206,58 @@ def test_saving_leaves_out_unused_bumpkit_data(addon, tmp_path):
     with bpy.data.libraries.load(str(path)) as (source, _):
         texts = set(source.texts)
     assert texts == {"notes.txt"} and "Bumpkit Test Tint" in bpy.data.materials
+
+
+# sidebar changes rebuild once they settle --------------------------------------------------------
+@pytest.fixture
+def deferred(addon, monkeypatch):
+    """Rebuilds deferred as in the sidebar (where a window exists), on a clock the test moves.
+
+    Timers do not run in the bpy module: the test calls the registered timer function itself."""
+    clock = [100.0]
+    monkeypatch.setattr(gen, "defer_rebuilds", True)
+    monkeypatch.setattr(gen, "pending", gen.RebuildQueue(gen.REBUILD_DELAY, clock=lambda: clock[0]))
+    return clock
+
+
+def built_gain(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeMath").inputs[1].default_value
+
+
+def test_a_slider_drag_rebuilds_once_after_it_settles(deferred):
+    clock = deferred
+    material, _ = gen.apply([plane("A")], "test_tint", {"Gain": 1.0})
+    builds = material["builds"]
+    for step in range(1, 11):  # a drag: one property update per step, 50 ms apart
+        material.bumpkit.test_tint.gain = 1.0 + 0.3 * step
+        assert bpy.app.timers.is_registered(gen.run_due_rebuilds)
+        clock[0] += 0.05
+        assert gen.run_due_rebuilds() == pytest.approx(gen.REBUILD_DELAY - 0.05)  # not yet: call again then
+    assert material["builds"] == builds and built_gain(material) == 1.0
+    clock[0] += gen.REBUILD_DELAY
+    assert gen.run_due_rebuilds() is None  # done: the timer ends
+    assert material["builds"] == builds + 1 and built_gain(material) == pytest.approx(4.0)
+    clock[0] += 1.0
+    assert gen.run_due_rebuilds() is None and material["builds"] == builds + 1
+
+
+def test_saving_rebuilds_what_still_waits(deferred, tmp_path):
+    material, _ = gen.apply([plane("A")], "test_tint", {"Gain": 1.0})
+    material.bumpkit.test_tint.gain = 6.0
+    assert material.name in gen.pending and built_gain(material) == 1.0
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "saved.blend"))
+    assert material.name not in gen.pending and built_gain(material) == 6.0
+
+
+def test_undo_to_a_step_saved_before_its_rebuild_rebuilds_it(addon):
+    material, _ = gen.apply([plane("A")], "test_tint", {"Gain": 2.0})
+    material.bumpkit.updating = True  # the settings as an undo step saved before the rebuild ran
+    material.bumpkit.test_tint.gain = 7.0
+    material.bumpkit.updating = False
+    builds = material["builds"]
+    for handler in bpy.app.handlers.undo_post:
+        handler(bpy.context.scene, None)
+    assert material["builds"] == builds + 1 and built_gain(material) == 7.0
+    for handler in bpy.app.handlers.redo_post:  # settings and nodes agree now: nothing to do
+        handler(bpy.context.scene, None)
+    assert material["builds"] == builds + 1
