@@ -79,7 +79,7 @@ package: setup wheels assets
 	$(BLENDER_EXT) build --source-dir . --output-dir $(DIST)
 	$(BLENDER_EXT) validate $(DIST)/bumpkit-$(VERSION).zip
 
-BENCHES := render dspatch normals pom brick sps patterns
+BENCHES := render dspatch normals pom brick sps patterns build
 
 # The full benches (tens of minutes on 2 cores); `make bench BENCHES=pom` runs one.
 bench: setup
