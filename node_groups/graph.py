@@ -154,7 +154,8 @@ class Graph:
         return S(self, node.outputs[name])
 
     def math(self, operation, a, b=None, c=None, *, clamp=False):
-        node = self.node("ShaderNodeMath", [a, b, c], operation=operation, use_clamp=clamp)
+        clamping = {"use_clamp": True} if clamp else {}  # off in a new node: one tree update less
+        node = self.node("ShaderNodeMath", [a, b, c], operation=operation, **clamping)
         return self.out(node)
 
     def vmath(self, operation, a, b=None, c=None):

@@ -8,9 +8,9 @@ Rows (backend "nodes"):
   ``rebuild_seconds`` the build after Max Steps changed from half the count (what a slider
   drag ends in), ``nodes`` the nodes a render compiles (nested groups expanded at each use)
   and ``built_nodes`` the nodes the build created (each group once).
-- ``parallax`` and ``brick wall``: the sidebar generator applied with its defaults, then
-  Max Steps set as the sidebar sets it (the property's update rebuilds the material);
-  ``seconds`` is that rebuild.
+- ``parallax from image`` and ``brick wall``: the sidebar generator applied with its defaults,
+  then one option set as the sidebar sets it (the property's update rebuilds the material, as
+  it does once a sidebar change settles); ``seconds`` is that rebuild.
 
 Target: every rebuild ≤ 1 s, a 128-step group included. The plot shows nodes against seconds.
 """
@@ -22,8 +22,10 @@ RESOLUTION = None
 
 POM_STEPS = (8, 32, 64, 128)
 QUICK_POM_STEPS = (8, 32, 64)
-GENERATOR_STEPS = {"parallax": (64, 128), "brick_wall": (64, 128)}
-QUICK_GENERATOR_STEPS = {"parallax": (128,), "brick_wall": (64,)}
+GENERATOR_CHANGES = (("parallax", "Max Steps", 64), ("parallax", "Max Steps", 128), ("parallax", "Shadows", True),
+                     ("brick_wall", "Max Steps", 128), ("brick_wall", "Max Steps", 256),
+                     ("brick_wall", "Shadow Steps", 64))  # (generator, option, new value)
+QUICK_GENERATOR_CHANGES = (("parallax", "Max Steps", 128), ("brick_wall", "Shadow Steps", 64))
 POM_OPTIONS = dict(refinement="secant", refine_steps=4, normal_scheme=4)
 
 
@@ -86,7 +88,7 @@ def pom_rows(steps_list, repeat):
     _remove_groups_except(set())
 
 
-def generator_rows(steps_by_generator, repeat):
+def generator_rows(changes, repeat):
     import bumpkit
     from .. import generators as gen
     from .. import render
@@ -94,25 +96,23 @@ def generator_rows(steps_by_generator, repeat):
 
     bumpkit.register()
     try:
-        for key, steps_list in steps_by_generator.items():
+        for key, option, value in changes:
             render.reset()
-            plane = render.uv_plane(size=2.0)
-            material, _ = gen.apply([plane], key)
+            material, _ = gen.apply([render.uv_plane(size=2.0)], key)
             generator = gen.get(key)
-            settings = getattr(material.bumpkit, key)
-            default = int(generator.defaults()["Max Steps"])
-            for steps in steps_list:
-                times = []
-                for _ in range(repeat):
-                    settings.max_steps = default
-                    start = time.perf_counter()
-                    settings.max_steps = steps  # the property update rebuilds, as in the sidebar
-                    times.append(time.perf_counter() - start)
-                if material.bumpkit.problem:
-                    raise RuntimeError(f"{key}: {material.bumpkit.problem}")
-                nodes, built = node_figures(material.node_tree)
-                yield row("nodes", generator.label.lower(), {"max_steps": steps, "from": default},
-                          {"nodes": nodes, "built_nodes": built}, _median(times))
+            settings, name = getattr(material.bumpkit, key), gen.identifier(option)
+            default = generator.defaults()[option]
+            times = []
+            for _ in range(repeat):
+                setattr(settings, name, default)
+                start = time.perf_counter()
+                setattr(settings, name, value)  # the property update rebuilds, as in the sidebar
+                times.append(time.perf_counter() - start)
+            if material.bumpkit.problem:
+                raise RuntimeError(f"{key}: {material.bumpkit.problem}")
+            nodes, built = node_figures(material.node_tree)
+            yield row("nodes", generator.label.lower(), {"option": option, "value": value, "from": default},
+                      {"nodes": nodes, "built_nodes": built}, _median(times))
     finally:
         bumpkit.unregister()
         render.reset()
@@ -121,7 +121,7 @@ def generator_rows(steps_by_generator, repeat):
 def rows(quick):
     if quick:
         yield from pom_rows(QUICK_POM_STEPS, repeat=1)
-        yield from generator_rows(QUICK_GENERATOR_STEPS, repeat=1)
+        yield from generator_rows(QUICK_GENERATOR_CHANGES, repeat=1)
     else:
         yield from pom_rows(POM_STEPS, repeat=3)
-        yield from generator_rows(GENERATOR_STEPS, repeat=3)
+        yield from generator_rows(GENERATOR_CHANGES, repeat=3)
