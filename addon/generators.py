@@ -264,14 +264,16 @@ def stored_values(material):
 def rebuild(material):
     """Build ``material`` again from its stored settings (after a change in the sidebar).
 
-    Settings that cannot work together raise ``ValueError`` before the material changes.
+    Settings that cannot work together raise ``ValueError`` before the material changes. The
+    wait cursor shows while it builds.
     """
     pending.discard(material.name)
     generator, values = stored_values(material)
     backend, _ = resolve_backend(generator, material.bumpkit.backend, bpy.context.scene)
     if generator.validate is not None:
         generator.validate(values, backend)
-    generator.build(material, values, backend, material.bumpkit.light)
+    with wait_cursor():
+        generator.build(material, values, backend, material.bumpkit.light)
     material[BUILT] = settings_signature(material)
 
 
@@ -288,14 +290,13 @@ def settings_signature(material):
 
 
 def rebuild_and_report(material):
-    """:func:`rebuild` with the wait cursor on every window; a ``ValueError`` goes to the
-    material's ``problem`` (the sidebar shows it) and leaves the material as it was."""
-    with wait_cursor():
-        try:
-            rebuild(material)
-            material.bumpkit.problem = ""
-        except ValueError as error:
-            material.bumpkit.problem = str(error)
+    """:func:`rebuild`; a ``ValueError`` goes to the material's ``problem`` (the sidebar shows
+    it) and leaves the material as it was."""
+    try:
+        rebuild(material)
+        material.bumpkit.problem = ""
+    except ValueError as error:
+        material.bumpkit.problem = str(error)
 
 
 @contextmanager
