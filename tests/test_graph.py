@@ -23,17 +23,26 @@ def build_demo(tree, steps=3):
     g.output("Sum", total)
 
 
-def test_operators_and_values_in_a_render():
-    group = ensure_group("Demo", {"steps": 3}, build_demo)
+def render_group(group, color, value=None):
+    """An 8 × 8 render of a plane whose emission is output ``color`` of ``group`` fed the UV,
+    with output ``value`` in the AOV "sum"; other objects are removed first, groups stay."""
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
     plane = render.uv_plane(size=2.0)
     _, tree, emission = render.emission_material(obj=plane)
     node = tree.nodes.new("ShaderNodeGroup")
     node.node_tree = group
     tree.links.new(tree.nodes.new("ShaderNodeTexCoord").outputs["UV"], node.inputs["UV"])
-    tree.links.new(node.outputs["Out"], emission.inputs["Color"])
-    render.aov_output(tree, node.outputs["Sum"], "sum")
+    tree.links.new(node.outputs[color], emission.inputs["Color"])
+    if value is not None:
+        render.aov_output(tree, node.outputs[value], "sum")
     render.camera_ortho(scale=2.0)
-    result = render.render(aovs={"sum": "VALUE"}, resolution=(8, 8))
+    return render.render(aovs={"sum": "VALUE"} if value is not None else None, resolution=(8, 8))
+
+
+def test_operators_and_values_in_a_render():
+    group = ensure_group("Demo", {"steps": 3}, build_demo)
+    result = render_group(group, "Out", "Sum")
     u = (np.arange(8) + 0.5) / 8
     v = ((np.arange(8) + 0.5) / 8)[::-1]
     assert np.allclose(result.combined[..., 0], (u * u)[None, :], atol=1e-6)
@@ -103,20 +112,6 @@ def build_loop(tree, steps, *, grouped):
     g.output("Point", state["point"])
 
 
-def render_group(group):
-    for obj in list(bpy.data.objects):  # the groups stay
-        bpy.data.objects.remove(obj)
-    plane = render.uv_plane(size=2.0)
-    _, tree, emission = render.emission_material(obj=plane)
-    node = tree.nodes.new("ShaderNodeGroup")
-    node.node_tree = group
-    tree.links.new(tree.nodes.new("ShaderNodeTexCoord").outputs["UV"], node.inputs["UV"])
-    tree.links.new(node.outputs["Point"], emission.inputs["Color"])
-    render.aov_output(tree, node.outputs["Sum"], "sum")
-    render.camera_ortho(scale=2.0)
-    return render.render(aovs={"sum": "VALUE"}, resolution=(8, 8))
-
-
 @pytest.mark.parametrize("steps", [5, 13])
 def test_a_repeated_loop_renders_and_counts_as_the_flat_one(steps):
     flat = ensure_group("Flat", {"steps": steps}, lambda t: build_loop(t, steps, grouped=False))
@@ -125,7 +120,7 @@ def test_a_repeated_loop_renders_and_counts_as_the_flat_one(steps):
         assert count_nodes(grouped, recursive=recursive) == count_nodes(flat, recursive=recursive)
     # 13 = 8 + 4 + 1: three group nodes in the caller, groups of 1, 2, 4 and 8 steps
     assert sum(n.bl_idname == "ShaderNodeGroup" for n in grouped.nodes) == bin(steps).count("1")
-    flat_result, grouped_result = render_group(flat), render_group(grouped)
+    flat_result, grouped_result = render_group(flat, "Point", "Sum"), render_group(grouped, "Point", "Sum")
     assert np.array_equal(grouped_result.combined, flat_result.combined)
     assert np.array_equal(grouped_result.aovs["sum"], flat_result.aovs["sum"])
     u = (np.arange(8) + 0.5) / 8
@@ -161,13 +156,6 @@ def test_calls_with_other_constants_share_one_group():
     calls = [n.node_tree for n in group.nodes if n.bl_idname == "ShaderNodeGroup"]
     assert len(calls) == 3 and len(set(calls)) == 1 and count_nodes(group)["ShaderNodeMath"] == 3 * 2
     assert not called_groups(group)  # the called group is part of this one
-    plane = render.uv_plane(size=2.0)
-    _, tree, emission = render.emission_material(obj=plane)
-    node = tree.nodes.new("ShaderNodeGroup")
-    node.node_tree = group
-    tree.links.new(tree.nodes.new("ShaderNodeTexCoord").outputs["UV"], node.inputs["UV"])
-    tree.links.new(node.outputs["Out"], emission.inputs["Color"])
-    render.camera_ortho(scale=2.0)
-    color = render.render(resolution=(8, 8)).combined[0, :, :3]
+    color = render_group(group, "Out").combined[0, :, :3]
     u = (np.arange(8) + 0.5) / 8
     assert np.allclose(color, np.stack([u + 1, 2 * u + 1, 3 * u + 1], -1), atol=1e-6)
