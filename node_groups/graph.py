@@ -264,7 +264,7 @@ class Graph:
         return result
 
     def _outputs(self, node):
-        return {socket.name: S(self, socket) for socket in node.outputs if socket.bl_idname != "NodeSocketVirtual"}
+        return {socket.name: S(self, socket) for socket in node.outputs}
 
     def _socket_value(self, value):
         return value if isinstance(value, S) else self.value(float(value))

@@ -4,7 +4,10 @@
 The numpy twin is :mod:`bumpkit.addon.core.pom`; its docstring states the algorithm, this
 builder spells out the same operations stage by stage. Shader node trees cannot loop, so the
 linear search is ``max_steps`` identical stages; the view-dependent step count only changes
-the step size, and a stage whose ray is already at or below the surface keeps its state.
+the step size, and a stage whose ray is already at or below the surface keeps its state. A
+stage (like a refinement step or a shadow sample) is built once into a group that every tracer
+with the same height source shares (``Graph.repeat`` and ``Graph.call``), so a rebuild stays
+short at any step count.
 
 Build-time options (each change rebuilds the group in place, see :func:`ensure_pom_group`):
 ``max_steps`` (stages), ``refinement`` + ``refine_steps``, ``depth_units`` ("UV" or
@@ -220,6 +223,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
 
     def step_readers(sg, shared):
         return _sampler(sg, source, clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
+
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
     min_steps = g.min(g.max(g.input(MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
