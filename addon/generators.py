@@ -466,6 +466,11 @@ def _rebuild_after_undo(*_args):
 
 
 @bpy.app.handlers.persistent
+def _forget_waiting_rebuilds(*_args):
+    pending.pop_all()  # they name materials of the file being closed
+
+
+@bpy.app.handlers.persistent
 def _leave_out_unused_on_save(*_args):
     flush_rebuilds()  # a file keeps materials as their settings say
     remove_unused()
@@ -475,6 +480,7 @@ def register():
     bpy.app.handlers.save_pre.append(_leave_out_unused_on_save)
     bpy.app.handlers.undo_post.append(_rebuild_after_undo)
     bpy.app.handlers.redo_post.append(_rebuild_after_undo)
+    bpy.app.handlers.load_pre.append(_forget_waiting_rebuilds)
     annotations = {
         "generator": bpy.props.StringProperty(name="Generator", description="The generator that made this material"),
         "backend": bpy.props.EnumProperty(name="Backend", items=BACKENDS, default="AUTO", update=_on_change,
@@ -501,9 +507,11 @@ def unregister():
     if bpy.app.timers.is_registered(run_due_rebuilds):
         bpy.app.timers.unregister(run_due_rebuilds)
     pending.pop_all()
-    for handlers in (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post):
-        if _rebuild_after_undo in handlers:
-            handlers.remove(_rebuild_after_undo)
+    for handlers, handler in ((bpy.app.handlers.undo_post, _rebuild_after_undo),
+                              (bpy.app.handlers.redo_post, _rebuild_after_undo),
+                              (bpy.app.handlers.load_pre, _forget_waiting_rebuilds)):
+        if handler in handlers:
+            handlers.remove(handler)
     if _leave_out_unused_on_save in bpy.app.handlers.save_pre:
         bpy.app.handlers.save_pre.remove(_leave_out_unused_on_save)
     del bpy.types.Material.bumpkit

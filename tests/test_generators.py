@@ -249,6 +249,15 @@ def test_saving_rebuilds_what_still_waits(deferred, tmp_path):
     assert material.name not in gen.pending and built_gain(material) == 6.0
 
 
+def test_opening_a_file_forgets_the_rebuilds_waiting_in_the_last_one(deferred, tmp_path):
+    material, _ = gen.apply([plane("A")], "test_tint", {"Gain": 1.0})
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "other.blend"))
+    material.bumpkit.test_tint.gain = 6.0
+    assert material.name in gen.pending
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "other.blend"))
+    assert "Bumpkit Test Tint" not in gen.pending and gen.run_due_rebuilds() is None
+
+
 def test_undo_to_a_step_saved_before_its_rebuild_rebuilds_it(addon):
     material, _ = gen.apply([plane("A")], "test_tint", {"Gain": 2.0})
     material.bumpkit.updating = True  # the settings as an undo step saved before the rebuild ran
