@@ -363,6 +363,10 @@ def _rebuild_materials(names):
         material = bpy.data.materials.get(name)
         if material is not None and material.library is None and material.bumpkit.generator:
             rebuild_and_report(material)
+    if names:  # a timer's change redraws nothing by itself: the sidebar shows settings and problems
+        for window in bpy.context.window_manager.windows:
+            for area in window.screen.areas:
+                area.tag_redraw()
 
 
 def run_due_rebuilds():
