@@ -9,48 +9,20 @@ tracer that only wires "UV" gets the chosen brick. The arithmetic follows
 White Noise 3D nodes at (ID, Seed, 0) and (ID, Seed, 1), whose hash OSL and numpy repeat.
 """
 
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from ..addon.core import brick as core
+from .graph import Graph, add_param, add_socket, ensure_group
 
-PARAMS = (
-    Param("Bricks X", 4.0, 1.0, 1e4, unit="cells per tile", description="brick count along U"),
-    Param("Bricks Y", 8.0, 1.0, 1e4, unit="rows per tile",
-          description="row count along V; odd rows are shifted by half a brick"),
-    Param("Mortar", 0.1, 0.0, 1.0, unit="share of the cell",
-          description="mortar width in each axis as a share of the cell (thesis: padding %/100); "
-                      "with Equal Joints the bed joint's share of the row height"),
-    Param("Equal Joints", False, 0, 1, socket_type="NodeSocketBool",
-          description="head joints (between the bricks of a row) as wide as the bed joints (between rows) "
-                      "in UV units, instead of the same share of the cell"),
-    Param("Mortar Depth", 0.5, 0.0, 1.0, unit="height units", description="mortar lies at 1 - depth"),
-    Param("Bevel", 0.0, 0.0, 0.5, unit="UV units",
-          description="width of the smooth (smoothstep) edge from mortar to brick top"),
-    Param("Height Variance", 0.1, 0.0, 1.0, unit="height units", description="largest random lowering of a brick"),
-    Param("Tilt", 0.1, 0.0, 1.0, unit="height units",
-          description="largest height drop across a brick from its random tilt about both in-plane axes"),
-    Param("Color Variance", 0.1, 0.0, 1.0, unit="per channel", description="largest random colour offset"),
-    Param("Seed", 0, -1000000, 1000000, description="seed of the per-brick random values",
-          socket_type="NodeSocketInt"),
-)
-COLORS = (("Brick Color", (0.45, 0.16, 0.08)), ("Mortar Color", (0.55, 0.53, 0.5)))
+PARAMS, COLORS = core.PARAMS, core.COLORS
 OUTPUTS = (("Height", "NodeSocketFloat"), ("Color", "NodeSocketColor"), ("ID", "NodeSocketFloat"),
            ("Local UV", "NodeSocketVector"), ("Mask", "NodeSocketFloat"))
-
-# group socket name → keyword of addon.core.brick.brick_field
-KEYWORDS = {"Bricks X": "bricks_x", "Bricks Y": "bricks_y", "Mortar": "mortar", "Equal Joints": "equal_joints",
-            "Mortar Depth": "mortar_depth",
-            "Bevel": "bevel", "Height Variance": "height_variance", "Tilt": "tilt",
-            "Color Variance": "color_variance", "Seed": "seed", "Brick Color": "brick_color",
-            "Mortar Color": "mortar_color"}
 TINY = 1e-6
 TINY_BEVEL = 1e-9
 
 
 def _values(values):
     """Checked keyword values (defaults filled in), in the keywords of ``brick_field``."""
-    from ..addon.core.brick import DEFAULTS, check_params
-
-    check_params(**values)
-    full = {**DEFAULTS, **values}
+    core.check_params(**values)
+    full = {**core.DEFAULTS, **values}
     kinds = {"seed": int, "equal_joints": bool}  # the socket types of PARAMS
     return {k: (tuple(float(c) for c in v) if isinstance(v, (tuple, list)) else kinds.get(k, float)(v))
             for k, v in full.items()}
@@ -71,10 +43,10 @@ def build_brick(tree, values, height_only=False, color=True):
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="texture coordinate; the tile is 0..1")
     for param in PARAMS:
         socket = add_param(tree, param)
-        socket.default_value = values[KEYWORDS[param.name]]
-    for name, _ in COLORS if color else ():
-        add_socket(tree, name, "INPUT", "NodeSocketColor", default=(*values[KEYWORDS[name]], 1.0),
-                   description="linear RGB")
+        socket.default_value = values[param.keyword]
+    for param in COLORS if color else ():
+        add_socket(tree, param.name, "INPUT", param.socket_type, default=(*values[param.keyword], 1.0),
+                   description=param.description)
     for name, socket_type in OUTPUTS[:1] if height_only else OUTPUTS:
         if color or name != "Color":
             add_socket(tree, name, "OUTPUT", socket_type)

@@ -10,14 +10,17 @@ parallax-mapping approximation. In the sidebar it is the generator "Brick Wall"
 (:data:`GENERATORS`).
 """
 
+from dataclasses import replace
+
 import bpy
 
 from ..addon import compat
+from ..addon.core import pom as pom_core
+from ..addon.core.params import Param
 from .brick import brick_group, brick_node
-from .graph import Param
 from .pom import ensure_pom_group, pom_node
 
-DEPTH = Param("Depth", 0.03, 0.0, 1.0, unit="UV units", description="depth of height 0 below the brick tops")
+DEPTH = replace(pom_core.UV_DEPTH, default=0.03, description="depth of height 0 below the brick tops")
 BRICK_ROUGHNESS = Param("Brick Roughness", 0.75, 0.0, 1.0, description="Principled roughness of the bricks")
 MORTAR_ROUGHNESS = Param("Mortar Roughness", 0.95, 0.0, 1.0, description="Principled roughness of the mortar")
 TEXEL = Param("Normal Texel", 1 / 1024, 1e-6, 0.1, unit="UV units", description="neighbour distance of the normals")
@@ -168,18 +171,15 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
 # ------------------------------------------------------------------------------------------
 # the sidebar generator (listed by the add-on's generator registry)
 
-MAX_STEPS = Param("Max Steps", 32, 1, 256, unit="steps", description="linear search steps at grazing views",
-                  socket_type="NodeSocketInt")
-MIN_STEPS = Param("Min Steps", 8, 1, 256, unit="steps", description="linear search steps head-on",
-                  socket_type="NodeSocketInt")
-SHADOW_STEPS = Param("Shadow Steps", 0, 0, 64, unit="steps", description="self-shadow samples (0 = off)",
-                     socket_type="NodeSocketInt")
+MAX_STEPS = pom_core.STEPS
+MIN_STEPS = replace(pom_core.MIN_STEPS, description="linear search steps head-on")
+SHADOW_STEPS = pom_core.SHADOW_STEPS
 
 
 def _generator_build(material, values, backend, light):
-    from .brick import KEYWORDS
+    from ..addon.core.brick import keyword_values
 
-    brick = {KEYWORDS[name]: value for name, value in values.items() if name in KEYWORDS}
+    brick = keyword_values(values)
     shadow_steps = int(values[SHADOW_STEPS.name])
     build_brick_wall(material, depth=values[DEPTH.name], min_steps=min(int(values[MIN_STEPS.name]),
                                                                        int(values[MAX_STEPS.name])),
@@ -190,8 +190,6 @@ def _generator_build(material, values, backend, light):
 
 
 def _generators():
-    from dataclasses import replace
-
     from ..addon.generators import Generator
     from .brick import PARAMS
 

@@ -28,33 +28,9 @@ from dataclasses import dataclass
 
 import bpy
 
+from ..addon.core.params import Param
+
 FLOAT_TYPES = ("VALUE", "INT", "BOOLEAN")
-
-
-@dataclass(frozen=True)
-class Param:
-    """A public parameter: the one place its unit, default and range are stated.
-
-    The builder makes a group input of it; the sidebar, the OSL metadata and the README
-    read the same object.
-    """
-
-    name: str
-    default: float
-    min: float = -1e9
-    max: float = 1e9
-    unit: str = ""
-    description: str = ""
-    socket_type: str = "NodeSocketFloat"
-
-    def check(self, value):
-        """Return ``value`` if within range (every component of a vector or colour), else raise
-        ``ValueError`` naming the parameter."""
-        components = value if hasattr(value, "__len__") else (value,)
-        if not all(self.min <= component <= self.max for component in components):
-            unit = f" {self.unit}" if self.unit else ""
-            raise ValueError(f"{self.name}={value!r}: allowed is {self.min:g} to {self.max:g}{unit}")
-        return value
 
 
 class S:

@@ -8,9 +8,10 @@ tables are made from them); the techniques' own builders do the work.
 from dataclasses import replace
 
 from ..addon.core import patterns as pattern_core
+from ..addon.core import pom as pom_core
 from ..addon.generators import Choice, Generator, ImageOption
 from . import pom, sps
-from .graph import Param
+from ..addon.core.params import Param
 from .lights import drive_light_direction
 
 
@@ -204,8 +205,8 @@ RAYTRACED_PATTERN = Generator(
 # ------------------------------------------------------------------------------------------
 # Heightmap tracing: parallax occlusion and relief mapping (thesis §3.4)
 
-POM_STEPS = Param("Max Steps", 32, 1, 128, unit="steps", description="linear steps at grazing views (unrolled)",
-                  socket_type="NodeSocketInt")
+# The sidebar caps the unrolled stages lower than the tracer allows: each stage is built per material.
+POM_STEPS = replace(pom_core.STEPS, max=128, description="linear steps at grazing views (unrolled)")
 POM_REFINEMENT = Choice("Refinement", (("none", "None", "linear search only"),
                                        ("pom", "POM", "interpolate the last two samples"),
                                        ("binary", "Relief (binary)", "4 halvings: relief mapping"),
@@ -217,7 +218,7 @@ POM_NORMALS = Choice("Normals", (("4", "4 neighbours", "the thesis' Listing 6"),
                      "normals of the height field at the traced point")
 HEIGHT_IMAGE = ImageOption("Height Image", "heights, 1 = top (white), 0 = deepest; none: a demo relief")
 COLOR_IMAGE = ImageOption("Color Image", "base colour read at the traced UV; none: grey shaded by height")
-PARALLAX_DEPTH = Param("Depth", 0.05, 0.0, 1.0, unit="UV units", description="depth of height 0 below height 1")
+PARALLAX_DEPTH = pom_core.UV_DEPTH
 SILHOUETTE = Param("Silhouette", False, 0, 1, description="transparent where the traced ray leaves the 0..1 tile",
                    socket_type="NodeSocketBool")
 

@@ -16,17 +16,11 @@ scheme are built: 2 → 3 height reads, 4 → 5, 8 → 9, central → 4, sobel �
 """
 
 from ..addon.core import normals as core
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from .graph import Graph, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit Normal from Height"
 
-STRENGTH = Param("Strength", 0.05, core.STRENGTH_RANGE[0], core.STRENGTH_RANGE[1], unit="UV units",
-                 description="height of h = 1 above h = 0; negative values invert the relief")
-TEXEL_U = Param("Texel U", 1 / 256, core.TEXEL_RANGE[0], core.TEXEL_RANGE[1], unit="UV units",
-                description="distance to the left and right neighbour (1 / image width)")
-TEXEL_V = Param("Texel V", 1 / 256, core.TEXEL_RANGE[0], core.TEXEL_RANGE[1], unit="UV units",
-                description="distance to the upper and lower neighbour (1 / image height)")
-PARAMS = (STRENGTH, TEXEL_U, TEXEL_V)
+STRENGTH, TEXEL_U, TEXEL_V, PARAMS = core.STRENGTH, core.TEXEL_U, core.TEXEL_V, core.PARAMS
 
 _RIGHT, _UP, _LEFT, _DOWN = core.RIGHT, core.UP, core.LEFT, core.DOWN
 _DIRECT_RING, _DIAGONAL_RING = core.DIRECT_RING, core.DIAGONAL_RING

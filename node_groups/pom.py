@@ -38,7 +38,7 @@ search refine its hit before the refinement stages, which are built after the la
 """
 
 from ..addon.core import pom as core
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from .graph import Graph, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit POM"
 STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
@@ -48,26 +48,6 @@ DEPTH_UNITS = ("UV", "SCENE")
 # run as Cubic) is a B-spline that smooths the heights rather than passing through them, and the
 # OSL script would need a lookup of its own to match it in every Cycles version.
 INTERPOLATIONS = ("Linear", "Closest")
-
-DEPTH = Param("Depth", 0.05, 0.0, 10.0, unit="UV units or scene units",
-              description="depth of height 0 below height 1")
-REFERENCE = Param("Reference", 1.0, 0.0, 1.0, unit="height",
-                  description="height at which the mesh surface cuts the relief (1 = top, 0.5 = mid-level)")
-MIN_STEPS = Param("Min Steps", 8, 1, core.MAX_STEPS, unit="steps",
-                  description="linear steps head-on; grazing views use up to the built maximum",
-                  socket_type="NodeSocketInt")
-TILE_U = Param("Tile Size U", 1.0, 1e-6, 1e6, unit="object units",
-               description="object-space length of one UV unit along U (scene depth units only)")
-TILE_V = Param("Tile Size V", 1.0, 1e-6, 1e6, unit="object units",
-               description="object-space length of one UV unit along V (scene depth units only)")
-SHARPNESS = Param("Shadow Sharpness", 8.0, 0.0, 1e4, unit="1 / height",
-                  description="penetration of the light ray into the relief that gives full shadow, inverted")
-LOD_START = Param("LOD Start", 20.0, 0.0, 1e9, unit="scene units",
-                  description="camera depth where the tracing starts fading to the plain surface UV")
-LOD_LENGTH = Param("LOD Length", 10.0, 1e-6, 1e9, unit="scene units",
-                   description="camera depth over which the fade runs")
-TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along U")
-TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along V")
 
 NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
 
@@ -107,7 +87,7 @@ def image_texel(image):
     """
     cols, rows = image.size
     if cols <= 0 or rows <= 0:
-        return TEXEL_U.default, TEXEL_V.default
+        return core.TEXEL_U.default, core.TEXEL_V.default
     return 1.0 / cols, 1.0 / rows
 
 
@@ -138,21 +118,21 @@ def _height_source(height, interpolation, clamp_uv):
 
 def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="surface UV of the chosen UV map")
-    for param in (DEPTH, REFERENCE, MIN_STEPS):
+    for param in (core.DEPTH, core.REFERENCE, core.MIN_STEPS):
         add_param(tree, param)
     if depth_units == "SCENE":
-        add_param(tree, TILE_U)
-        add_param(tree, TILE_V)
+        add_param(tree, core.TILE_U)
+        add_param(tree, core.TILE_V)
     if shadow_steps:
         add_socket(tree, "Light Direction", "INPUT", "NodeSocketVector", default=(0.0, 0.0, 1.0),
                    description="world-space direction towards the light")
-        add_param(tree, SHARPNESS)
+        add_param(tree, core.SHARPNESS)
     if lod:
-        add_param(tree, LOD_START)
-        add_param(tree, LOD_LENGTH)
+        add_param(tree, core.LOD_START)
+        add_param(tree, core.LOD_LENGTH)
     if normal_scheme is not None:
-        add_param(tree, TEXEL_U)
-        add_param(tree, TEXEL_V)
+        add_param(tree, core.TEXEL_U)
+        add_param(tree, core.TEXEL_V)
     add_socket(tree, "UV", "OUTPUT", "NodeSocketVector", description="traced UV")
     add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat", description="ray height at the hit (1 top, 0 deepest)")
     add_socket(tree, "Depth", "OUTPUT", "NodeSocketFloat", description="depth of the hit below the mesh surface")
@@ -215,7 +195,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     source = _height_source(check_height_source(height), interpolation, clamp_uv)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
     g = Graph(tree)
-    uv0, depth, ref = g.input("UV"), g.input(DEPTH.name), g.input(REFERENCE.name)
+    uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
     t, b, n, view = _tangent_frame(g, uv_map)
     e = _to_tangent(g, view, t, b, n)
 
@@ -226,12 +206,12 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
                           convert_from="WORLD", convert_to="OBJECT")
             return g.length(g.out(node))
 
-        tile = (g.input(TILE_U.name) / stretch(t), g.input(TILE_V.name) / stretch(b))
+        tile = (g.input(core.TILE_U.name) / stretch(t), g.input(core.TILE_V.name) / stretch(b))
     p = _parallax(g, e, depth, tile)
     if lod:
         camera = g.node("ShaderNodeCameraData", label="Camera")
-        fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(LOD_START.name),
-                      g.max(g.input(LOD_LENGTH.name), 1e-6), clamp=True)
+        fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(core.LOD_START.name),
+                      g.max(g.input(core.LOD_LENGTH.name), 1e-6), clamp=True)
         p = g.scale(p, 1.0 - fade)
 
     sample, at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
@@ -242,7 +222,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
         return _sampler(sg, source, clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
 
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
-    min_steps = g.min(g.max(g.input(MIN_STEPS.name), 1.0), float(max_steps))
+    min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
     count = g.min(g.max(g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), ez, max_steps + 0.5)),
                         min_steps), float(max_steps))
@@ -329,7 +309,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
         unit = g.normalize(light)
         q = _parallax(g, unit, depth, tile)
         rise = 1.0 - hit
-        sharp = g.input(SHARPNESS.name)
+        sharp = g.input(core.SHARPNESS.name)
 
         def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
             up = v["rise"] * v["fraction"]
@@ -359,7 +339,7 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     if normal_scheme is not None:
         from .normals import normal_from_height
 
-        texel, read = (g.input(TEXEL_U.name), g.input(TEXEL_V.name)), sample
+        texel, read = (g.input(core.TEXEL_U.name), g.input(core.TEXEL_V.name)), sample
         strength = depth
         if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
             strength = depth / tile[0]

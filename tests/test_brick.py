@@ -9,7 +9,7 @@ import pytest
 from bumpkit import render
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.osl_support import osl_source, script_node
-from bumpkit.node_groups.brick import KEYWORDS, PARAMS, brick_group, brick_node
+from bumpkit.node_groups.brick import PARAMS, brick_group, brick_node
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import assert_image_close, nonfinite_pixels
 
@@ -80,7 +80,7 @@ def _case_scene(cases, *, osl=False):
         sockets = {p.name: p.name for p in PARAMS}
     attributes = _packed_attributes(tree)
     for param in PARAMS:
-        tree.links.new(attributes[KEYWORDS[param.name]], node.inputs[sockets[param.name]])
+        tree.links.new(attributes[param.keyword], node.inputs[sockets[param.name]])
     for index, case in enumerate(cases):
         column, row = index % columns, index // columns
         plane = render.uv_plane(size=1.0, name=f"case{index}",

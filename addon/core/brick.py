@@ -46,15 +46,52 @@ bit; discrete quantities avoid divisions (GPU division is not correctly rounded)
 
 import numpy as np
 
+from .params import Param
+
 F = np.float32
 TINY = F(1e-6)  # clamp of the mortar and brick denominators in the local UV
 TINY_BEVEL = F(1e-9)
 
-DEFAULTS = {
-    "bricks_x": 4.0, "bricks_y": 8.0, "mortar": 0.1, "mortar_depth": 0.5, "bevel": 0.0,
-    "height_variance": 0.1, "tilt": 0.1, "color_variance": 0.1, "seed": 0, "equal_joints": False,
-    "brick_color": (0.45, 0.16, 0.08), "mortar_color": (0.55, 0.53, 0.5),
-}
+
+def _param(name, default, low, high, keyword, **more):
+    return Param(name, default, low, high, keyword=keyword, osl=name.replace(" ", ""), **more)
+
+
+# The parameters of :func:`brick_field` (its keywords), the group's inputs and the OSL script's.
+PARAMS = (
+    _param("Bricks X", 4.0, 1.0, 1e4, "bricks_x", unit="cells per tile", description="brick count along U"),
+    _param("Bricks Y", 8.0, 1.0, 1e4, "bricks_y", unit="rows per tile",
+           description="row count along V; odd rows are shifted by half a brick"),
+    _param("Mortar", 0.1, 0.0, 1.0, "mortar", unit="share of the cell",
+           description="mortar width in each axis as a share of the cell (thesis: padding %/100); "
+                       "with Equal Joints the bed joint's share of the row height"),
+    _param("Equal Joints", False, 0, 1, "equal_joints", socket_type="NodeSocketBool",
+           description="head joints (between the bricks of a row) as wide as the bed joints (between rows) "
+                       "in UV units, instead of the same share of the cell"),
+    _param("Mortar Depth", 0.5, 0.0, 1.0, "mortar_depth", unit="height units", description="mortar lies at 1 - depth"),
+    _param("Bevel", 0.0, 0.0, 0.5, "bevel", unit="UV units",
+           description="width of the smooth (smoothstep) edge from mortar to brick top"),
+    _param("Height Variance", 0.1, 0.0, 1.0, "height_variance", unit="height units",
+           description="largest random lowering of a brick"),
+    _param("Tilt", 0.1, 0.0, 1.0, "tilt", unit="height units",
+           description="largest height drop across a brick from its random tilt about both in-plane axes"),
+    _param("Color Variance", 0.1, 0.0, 1.0, "color_variance", unit="per channel",
+           description="largest random colour offset"),
+    _param("Seed", 0, -1000000, 1000000, "seed", description="seed of the per-brick random values",
+           socket_type="NodeSocketInt"),
+)
+COLORS = (
+    _param("Brick Color", (0.45, 0.16, 0.08), 0.0, 1.0, "brick_color", socket_type="NodeSocketColor",
+           description="linear RGB"),
+    _param("Mortar Color", (0.55, 0.53, 0.5), 0.0, 1.0, "mortar_color", socket_type="NodeSocketColor",
+           description="linear RGB"),
+)
+DEFAULTS = {param.keyword: param.default for param in (*PARAMS, *COLORS)}
+
+
+def keyword_values(values):
+    """The :func:`brick_field` keywords of ``values`` given by parameter name (others are left out)."""
+    return {param.keyword: values[param.name] for param in (*PARAMS, *COLORS) if param.name in values}
 
 # ---------------------------------------------------------------------------------------------
 # the hash (Jenkins lookup3, as in Blender's White Noise texture and OSL's hashnoise)
@@ -139,9 +176,7 @@ def brick_random(brick_id, seed):
 
 def check_params(**params):
     """Refuse out-of-range parameters with a message naming parameter, value and range."""
-    ranges = {"bricks_x": (1.0, 1e4), "bricks_y": (1.0, 1e4), "mortar": (0.0, 1.0),
-              "mortar_depth": (0.0, 1.0), "bevel": (0.0, 0.5), "height_variance": (0.0, 1.0),
-              "tilt": (0.0, 1.0), "color_variance": (0.0, 1.0), "seed": (-1e6, 1e6)}
+    ranges = {param.keyword: (param.min, param.max) for param in PARAMS}
     for name, value in params.items():
         if name in ("brick_color", "mortar_color"):
             rgb = np.asarray(value, float)
@@ -205,7 +240,7 @@ def brick_cells(u, v, bricks_x, bricks_y):
 def brick_field(u, v, **params):
     """The brick field at UV points ``u``, ``v`` (float arrays of one shape, any range).
 
-    ``params`` (see :data:`DEFAULTS`; units as in ``node_groups/brick.py`` PARAMS): bricks_x,
+    ``params`` (see :data:`DEFAULTS`; units as in :data:`PARAMS`): bricks_x,
     bricks_y (cells per tile), mortar (share of the cell, 0..1), equal_joints (head joints as
     wide as bed joints, see the module docstring), mortar_depth (height units),
     bevel (UV units), height_variance, tilt (height units), color_variance (per channel), seed,

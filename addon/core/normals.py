@@ -40,11 +40,22 @@ All schemes return the exact normal of a linear field. Edge texels of an image a
 
 import numpy as np
 
+from .params import Param
+
 SCHEMES = (2, 4, 8, "central", "sobel")
 DEFAULT_SCHEME = 4
 
-STRENGTH_RANGE = (-1e6, 1e6)     # same unit as texel_size
-TEXEL_RANGE = (1e-6, 1e6)        # each of (sx, sy); > 0
+# The parameters (group sockets, OSL metadata); strength has the unit of the texel size.
+STRENGTH = Param("Strength", 0.05, -1e6, 1e6, unit="UV units",
+                 description="height of h = 1 above h = 0; negative values invert the relief",
+                 keyword="strength", osl="Strength")
+TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1e6, unit="UV units",
+                description="distance to the left and right neighbour (1 / image width)", osl="TexelU")
+TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1e6, unit="UV units",
+                description="distance to the upper and lower neighbour (1 / image height)", osl="TexelV")
+PARAMS = (STRENGTH, TEXEL_U, TEXEL_V)
+STRENGTH_RANGE = (STRENGTH.min, STRENGTH.max)
+TEXEL_RANGE = (TEXEL_U.min, TEXEL_U.max)  # each of (sx, sy); > 0
 
 # Neighbour offsets (dx, dy) in texels, +x right, +y up; shared with the node-group builder.
 RIGHT, UP, LEFT, DOWN = (1, 0), (0, 1), (-1, 0), (0, -1)

@@ -43,20 +43,59 @@ or bent normals) would give huge or flipped offsets. It is clamped to ``Z_MIN = 
 (≈ 89.94°) right where ``p`` is formed, in all three backends, and nowhere else.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+
+from .params import Param
 
 Z_MIN = 1e-3          # clamp of the tangent-space view (and light) z before dividing by it
 DENOM_MIN = 1e-8      # clamp of the secant denominators f(a) - f(b) (≥ 0 by construction)
 REFINEMENTS = ("none", "pom", "binary", "secant")
 SPARE_STAGES = ("freeze", "halve")
-MAX_STEPS = 256
-MAX_REFINE = 16
-MAX_SHADOW = 64
-MAX_DEPTH = 10.0      # the node group's Depth socket range
-MAX_SHARPNESS = 1e4
-TILE_MIN, TILE_MAX = 1e-9, 1e9
+TILE_MIN, TILE_MAX = 1e-9, 1e9  # the world length of one UV unit (tile size over the object's stretch)
+
+# The parameters (group sockets, sidebar options, OSL metadata). Step counts are build-time
+# options of the node group (stages) and inputs of the OSL script.
+DEPTH = Param("Depth", 0.05, 0.0, 10.0, unit="UV units or scene units",
+              description="depth of height 0 below height 1", keyword="depth", osl="Depth")
+REFERENCE = Param("Reference", 1.0, 0.0, 1.0, unit="height",
+                  description="height at which the mesh surface cuts the relief (1 = top, 0.5 = mid-level)",
+                  keyword="reference", osl="Reference")
+MIN_STEPS = Param("Min Steps", 8, 1, 256, unit="steps",
+                  description="linear steps head-on; grazing views use up to the built maximum",
+                  socket_type="NodeSocketInt", keyword="min_steps", osl="MinSteps")
+STEPS = Param("Max Steps", 32, 1, 256, unit="steps", description="linear search steps at grazing views",
+              socket_type="NodeSocketInt", keyword="max_steps", osl="MaxSteps")
+REFINE_STEPS = Param("Refine Steps", 4, 0, 16, unit="steps", description="binary or secant refinement steps",
+                     socket_type="NodeSocketInt", keyword="refine_steps", osl="RefineSteps")
+SHADOW_STEPS = Param("Shadow Steps", 0, 0, 64, unit="steps", description="self-shadow samples (0 = off)",
+                     socket_type="NodeSocketInt", keyword="shadow_steps", osl="ShadowSteps")
+TILE_U = Param("Tile Size U", 1.0, 1e-6, 1e6, unit="object units",
+               description="object-space length of one UV unit along U (scene depth units only)")
+TILE_V = Param("Tile Size V", 1.0, 1e-6, 1e6, unit="object units",
+               description="object-space length of one UV unit along V (scene depth units only)")
+SHARPNESS = Param("Shadow Sharpness", 8.0, 0.0, 1e4, unit="1 / height",
+                  description="penetration of the light ray into the relief that gives full shadow, inverted",
+                  keyword="shadow_sharpness", osl="ShadowSharpness")
+LOD_START = Param("LOD Start", 20.0, 0.0, 1e9, unit="scene units",
+                  description="camera depth where the tracing starts fading to the plain surface UV", osl="LODStart")
+LOD_LENGTH = Param("LOD Length", 10.0, 1e-6, 1e9, unit="scene units",
+                   description="camera depth over which the fade runs", osl="LODLength")
+TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along U",
+                osl="TexelU")
+TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along V",
+                osl="TexelV")
+PARAMS = (DEPTH, REFERENCE, MIN_STEPS, STEPS, REFINE_STEPS, SHADOW_STEPS, TILE_U, TILE_V, SHARPNESS, LOD_START,
+          LOD_LENGTH, TEXEL_U, TEXEL_V)
+# The sidebar's depth: in UV units and at most one tile deep.
+UV_DEPTH = replace(DEPTH, max=1.0, unit="UV units")
+
+MAX_STEPS = STEPS.max
+MAX_REFINE = REFINE_STEPS.max
+MAX_SHADOW = SHADOW_STEPS.max
+MAX_DEPTH = DEPTH.max
+MAX_SHARPNESS = SHARPNESS.max
 
 F = np.float32
 

@@ -40,7 +40,46 @@ below 4·1019² < 2^22, so it is exact in float32 and a floored modulo of it is 
 the copies are independent draws (correlation between copies ≈ 0, tested).
 """
 
+from dataclasses import replace
+
 import numpy as np
+
+from .params import Param
+
+# Every public parameter: unit, default, range (the node group, the sidebar, the OSL metadata and the
+# README read these; ``osl`` names the script's parameter).
+PARAMS = {
+    "Repeat": Param("Repeat", 200.0, 1.0, 1e5, "cells/UV", "hash cells per UV unit (texture repeat)"),
+    "Stretch": Param("Stretch", 0.05, 0.0, 100.0, "×", "factor on the along-brush seed; small = long strokes"),
+    "Strength": Param("Strength", 1.0, 0.0, 1000.0, "slope/texel", "height scale of the specular patch"),
+    "Diffuse Ratio": Param("Diffuse Ratio", 1.25, 0.0, 10.0, "×", "diffuse patch strength / specular (thesis 10/8)"),
+    "Anisotropy": Param("Anisotropy", 1.0, 0.0, 1.0, "", "blend from the plain normal (0) to full SPS (1)"),
+    "Angle": Param("Angle", 0.0, -1e6, 1e6, "°", "brush direction from +U towards +V (wrapped to 0..360)"),
+    "Twist": Param("Twist", 90.0, -1e6, 1e6, "°/UV", "LINEAR: turn of the direction per UV unit of U"),
+    "Centre": Param("Centre", 0.5, -1e6, 1e6, "UV", "RADIAL/LINEAR: centre (u, v)", "NodeSocketVector"),
+    "Direction": Param("Direction", 1.0, -1e6, 1e6, "UV", "INPUT: brush direction (u, v), any length",
+                       "NodeSocketVector"),
+    "Mask": Param("Mask", 1.0, 0.0, 1.0, "", "steering: multiplies the anisotropy"),
+    "Sine Frequency": Param("Sine Frequency", 2.0, 0.0, 1e4, "periods/UV", "Listing 11 sine frequency"),
+    "Sine Amplitude": Param("Sine Amplitude", 0.5, 0.0, 10.0, "", "Listing 11 amplitude (v' = 2v − 1 units)"),
+    "Sine Width": Param("Sine Width", 0.3, 0.0, 10.0, "", "Listing 11 band width (v' units)"),
+    "Sine Speed": Param("Sine Speed", 0.25, -1e4, 1e4, "UV/s", "Listing 11 speed along U"),
+    "Time": Param("Time", 0.0, -1e9, 1e9, "s", "animation time (driven by frame / fps)"),
+    "Color": Param("Color", 0.8, 0.0, 1.0, "linear RGB", "base colour", "NodeSocketColor"),
+    "Roughness": Param("Roughness", 0.25, 0.0, 1.0, "", "GGX roughness of every glossy lobe"),
+    "Metallic": Param("Metallic", 1.0, 0.0, 1.0, "", "0 dielectric, 1 metal"),
+    "Specular": Param("Specular", 0.5, 0.0, 1.0, "", "dielectric glossy weight"),
+    "Light Direction": Param("Light Direction", 0.0, -1e6, 1e6, "world", "classic: towards the light",
+                             "NodeSocketVector"),
+    "Ambient": Param("Ambient", 0.05, 0.0, 1.0, "", "classic: ambient factor"),
+    "Phong Intensity": Param("Phong Intensity", 1.0, 0.0, 100.0, "", "classic: Phong weight"),
+    "Shininess": Param("Shininess", 64.0, 1.0, 1e4, "", "classic: Phong exponent"),
+    "Environment Factor": Param("Environment Factor", 0.0, 0.0, 1.0, "", "classic EM: lerp(env, 1, f) (Listing 10)"),
+}
+_OSL_NAMES = {"Direction": "DirectionVector"}
+_NOT_IN_OSL = ("Light Direction", "Ambient", "Phong Intensity", "Shininess", "Environment Factor")
+PARAMS = {name: param if name in _NOT_IN_OSL else replace(param, osl=_OSL_NAMES.get(name, name.replace(" ", "")))
+          for name, param in PARAMS.items()}
 
 F32 = np.float32
 HASH_PRIME = 289.0
