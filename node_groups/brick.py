@@ -10,9 +10,10 @@ White Noise 3D nodes at (ID, Seed, 0) and (ID, Seed, 1), whose hash OSL and nump
 """
 
 from ..addon.core import brick as core
-from .graph import Graph, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, group_node
 
 PARAMS, COLORS = core.PARAMS, core.COLORS
+TECHNIQUE = Technique("brick", "Bumpkit Brick", version=2, parameters=(*PARAMS, *COLORS))
 OUTPUTS = (("Height", "NodeSocketFloat"), ("Color", "NodeSocketColor"), ("ID", "NodeSocketFloat"),
            ("Local UV", "NodeSocketVector"), ("Mask", "NodeSocketFloat"))
 TINY = 1e-6
@@ -33,7 +34,7 @@ def _white_noise(g, vector):
     return g.out(node, "Value"), g.out(node, "Color")
 
 
-def build_brick(tree, values, height_only=False, color=True):
+def build(tree, values, height_only=False, color=True):
     """Build the brick field into ``tree``; ``values`` are checked keyword values (see :func:`_values`).
 
     ``height_only``: only the "Height" output and the nodes it needs (a lean height source for
@@ -123,27 +124,15 @@ def build_brick(tree, values, height_only=False, color=True):
     return tree
 
 
-def brick_group(name="Bumpkit Brick", *, height_only=False, color=True, **values):
-    """The brick node group ``name`` whose input defaults are ``values`` (keywords of
-    ``addon.core.brick.brick_field``); same values reuse it, changed values rebuild it in place.
-    ``height_only`` builds only the "Height" output (the height source for tracing);
-    ``color=False`` leaves out the colour (Height, ID, Local UV, Mask remain).
+def ensure(name=None, *, height_only=False, color=True, **values):
+    """The brick node group ``name`` (default "Bumpkit Brick") whose input defaults are ``values``
+    (keywords of ``addon.core.brick.brick_field``); same values reuse it, changed values rebuild
+    it in place. ``height_only`` builds only the "Height" output (the height source for
+    tracing); ``color=False`` leaves out the colour (Height, ID, Local UV, Mask remain).
     """
     checked = _values(values)
-    options = {"technique": "brick", "version": 2, "values": checked, "height_only": bool(height_only),
-               "color": bool(color)}
-    return ensure_group(name, options, lambda tree: build_brick(tree, checked, bool(height_only), bool(color)))
+    options = {"values": checked, "height_only": bool(height_only), "color": bool(color)}
+    return TECHNIQUE.ensure(options, lambda tree: build(tree, checked, bool(height_only), bool(color)), name)
 
 
-def brick_node(tree, group, uv=None, **inputs):
-    """A group node of ``group`` in material ``tree``; ``uv`` a socket (default: the UV of a
-    Texture Coordinate node); ``inputs`` socket name → value to set on the node."""
-    node = tree.nodes.new("ShaderNodeGroup")
-    node.node_tree = group
-    if uv is None:
-        uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
-    tree.links.new(uv, node.inputs["UV"])
-    for key, value in inputs.items():
-        socket = node.inputs[key]
-        socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
-    return node
+node = group_node  # a Group node of a brick group, its UV wired (Texture Coordinate UV by default)

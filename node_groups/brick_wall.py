@@ -17,8 +17,8 @@ import bpy
 from ..addon import compat
 from ..addon.core import pom as pom_core
 from ..addon.core.params import Param
-from .brick import brick_group, brick_node
-from .pom import ensure_pom_group, pom_node
+from .brick import ensure as brick_group, node as brick_node
+from .pom import ensure as ensure_pom_group, node as pom_node
 
 DEPTH = replace(pom_core.UV_DEPTH, default=0.03, description="depth of height 0 below the brick tops")
 BRICK_ROUGHNESS = Param("Brick Roughness", 0.75, 0.0, 1.0, description="Principled roughness of the bricks")
@@ -140,7 +140,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     if varied is None:
         tree.links.new(trace.outputs["Normal"], bsdf.inputs["Normal"])
     else:  # normals of the varied height at the traced UV
-        from .normals import ensure_normal_group
+        from .normals import ensure as ensure_normal_group
 
         normal_group = ensure_normal_group(varied, scheme=normal_scheme, world=True, uv_map=uv_map,
                                            name=f"{name} DSPatch Normal")

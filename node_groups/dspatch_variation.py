@@ -18,9 +18,12 @@ arithmetic follows ``addon/core/brick.py`` (section "DSPatch variation"), the sp
 
 import math
 
-from .brick import _values, brick_group
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from .brick import _values, ensure as brick_group
+from ..addon.core.params import Param
+from .graph import Graph, Technique, add_param, add_socket
 
+# One version for the variation group and the height groups built around it.
+TECHNIQUE = Technique("dspatch", "Bumpkit DSPatch Variation", version=2)
 INTENSITY = Param("Intensity", 0.05, -10.0, 10.0, unit="height units per patch unit",
                   description="patch scale where the mask is 1 (bricks)")
 MORTAR_INTENSITY = Param("Mortar Intensity", 0.0, -10.0, 10.0, unit="height units per patch unit",
@@ -102,8 +105,8 @@ def build_variation(tree, image, layout):
 def variation_group(image, layout, *, name="Bumpkit DSPatch Variation"):
     """The use-case-1 group for the patchmap ``image`` with ``layout``."""
     layout = check_layout(layout)
-    return ensure_group(name, {"image": image.name, "layout": list(layout), "version": 2},
-                        lambda tree: build_variation(tree, image, layout))
+    return TECHNIQUE.ensure({"image": image.name, "layout": list(layout)},
+                            lambda tree: build_variation(tree, image, layout), name)
 
 
 def _set_defaults(tree, values):
@@ -143,7 +146,7 @@ def brick_variation_height(image, layout, *, intensity=INTENSITY.default, mortar
         g.output("Patch", g.out(node, "Patch"))
 
     options = {"bricks": checked, "image": image.name, "layout": list(layout), "settings": settings}
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build, name)
 
 
 def image_variation_height(height_image, image, layout, *, id_image=None, mask_image=None, repeat=(8.0, 8.0),
@@ -181,7 +184,7 @@ def image_variation_height(height_image, image, layout, *, id_image=None, mask_i
     options = {"height": height_image.name, "image": image.name, "layout": list(layout),
                "id": getattr(id_image, "name", None), "mask": getattr(mask_image, "name", None),
                "repeat": list(repeat), "settings": [intensity, mortar_intensity, patch_seed]}
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build, name)
 
 
 def build_patch_heightmap(tree, image, layout, values):
@@ -221,6 +224,6 @@ def patch_heightmap_group(image, layout, *, cells=(4, 4), patch_seed=0.0, amplit
     values = {CELLS_X.name: CELLS_X.check(float(cells[0])), CELLS_Y.name: CELLS_Y.check(float(cells[1])),
               PATCH_SEED.name: PATCH_SEED.check(patch_seed), AMPLITUDE.name: AMPLITUDE.check(amplitude),
               OFFSET.name: OFFSET.check(offset)}
-    return ensure_group(name, {"image": image.name, "layout": list(layout), "values": values},
-                        lambda tree: build_patch_heightmap(tree, image, layout, values))
+    return TECHNIQUE.ensure({"image": image.name, "layout": list(layout), "values": values},
+                            lambda tree: build_patch_heightmap(tree, image, layout, values), name)
 

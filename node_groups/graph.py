@@ -314,6 +314,42 @@ def ensure_group(name, options, build):
     return tree
 
 
+@dataclass(frozen=True)
+class Technique:
+    """What a builder module states about its node group. With the module's functions
+    ``build(tree, …)`` (fill a tree), ``ensure(…, name=None)`` (the group for these options,
+    reused or rebuilt in place) and ``node(tree, group, …)`` (a Group node of it in a material)
+    it is the protocol every technique module follows; the asset catalog lists the modules.
+
+    ``version`` is part of every group's reuse signature (:meth:`ensure`): raise it whenever
+    the graph built for the same options changes, so groups saved in older files are rebuilt.
+    """
+
+    key: str
+    group_name: str
+    version: int
+    parameters: tuple = ()
+
+    def ensure(self, options, build, name=None):
+        """:func:`ensure_group` with this technique's key and version in the signature."""
+        signature = {"technique": self.key, "version": self.version, **options}
+        return ensure_group(name or self.group_name, signature, build)
+
+
+def group_node(tree, group, uv=None, **inputs):
+    """A Group node of ``group`` in material ``tree``; ``uv`` a socket for its "UV" input
+    (default: the UV of a Texture Coordinate node); ``inputs`` socket name → value to set."""
+    node = tree.nodes.new("ShaderNodeGroup")
+    node.node_tree = group
+    if uv is None:
+        uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
+    tree.links.new(uv, node.inputs["UV"])
+    for key, value in inputs.items():
+        socket = node.inputs[key]
+        socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
+    return node
+
+
 INLINE_TAG = "bumpkit_inline"  # on the groups of Graph.call and Graph.repeat: nodes of their user
 
 

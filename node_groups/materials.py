@@ -156,7 +156,7 @@ def _build_pattern(material, values, backend, light):
         tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
     else:
         node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, name=name, uv_map="")
+        node.node_tree = patterns.ensure(pattern, shadows=shadows, name=name, uv_map="")
     node.location = (-300.0, 0.0)
     coordinates = tree.nodes.new("ShaderNodeTexCoord")
     tangent = tree.nodes.new("ShaderNodeTangent")
@@ -232,14 +232,14 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     height keeps the group's default).
     """
     shadows = bool(values["Shadows"])
-    group = pom.ensure_pom_group(
+    group = pom.ensure(
         height, name=f"Bumpkit POM ({material.name})", max_steps=int(values["Max Steps"]),
         refinement=values["Refinement"], refine_steps=4, clamp_uv=bool(values.get("Silhouette", False)),
         shadow_steps=16 if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
         uv_map="")  # "": the object's active UV map, whatever its name
     tree = material.node_tree
     shader, _ = _principled(tree)
-    node = pom.pom_node(tree, group, uv_map="")
+    node = pom.node(tree, group, uv_map="")
     node.location = (-500.0, 0.0)
     node.inputs["Depth"].default_value = values["Depth"]
     if texel_image is None and type(height).__name__ == "Image":

@@ -6,7 +6,7 @@ Two entry points:
 - :func:`normal_from_height` builds the nodes into any :class:`~.graph.Graph` (a tracer calls
   it at its hit point): ``sample_height(uv)`` builds the nodes that read a height at a UV
   socket, and the scheme reads it at ``uv + (dx·du, dy·dv)``;
-- :func:`ensure_normal_group` makes the node group "Bumpkit Normal from Height" around a
+- :func:`ensure` makes the node group "Bumpkit Normal from Height" around a
   height source node group with the interface (Vector "UV") → (Float "Height").
 
 Conventions are those of :mod:`bumpkit.addon.core.normals` (the numpy twin): tangent space
@@ -16,11 +16,12 @@ scheme are built: 2 → 3 height reads, 4 → 5, 8 → 9, central → 4, sobel �
 """
 
 from ..addon.core import normals as core
-from .graph import Graph, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, ensure_group, group_node
 
 GROUP_NAME = "Bumpkit Normal from Height"
 
 STRENGTH, TEXEL_U, TEXEL_V, PARAMS = core.STRENGTH, core.TEXEL_U, core.TEXEL_V, core.PARAMS
+TECHNIQUE = Technique("normals", GROUP_NAME, version=1, parameters=PARAMS)
 
 _RIGHT, _UP, _LEFT, _DOWN = core.RIGHT, core.UP, core.LEFT, core.DOWN
 _DIRECT_RING, _DIAGONAL_RING = core.DIRECT_RING, core.DIAGONAL_RING
@@ -118,7 +119,7 @@ def normal_from_height(g, sample_height, uv, *, scheme=core.DEFAULT_SCHEME, texe
     return g.normalize(g.combine(slope_x, slope_y, 1.0))
 
 
-def build_normal_group(tree, height_group, scheme, world=False, uv_map=""):
+def build(tree, height_group, scheme, world=False, uv_map=""):
     """Fill ``tree``: (UV, Strength, Texel U, Texel V) → (Normal) around ``height_group``.
 
     With ``world`` also (World Normal): the normal turned into world space by a Normal Map
@@ -163,17 +164,22 @@ def check_height_group(height_group):
     return height_group
 
 
-def ensure_normal_group(height_group, *, scheme=core.DEFAULT_SCHEME, world=False, uv_map="", name=None):
-    """The group "Bumpkit Normal from Height" (or ``name``) for ``height_group`` and ``scheme``
-    (see :func:`build_normal_group` for ``world`` and ``uv_map``).
-
-    The same options reuse it; changed options rebuild it in place.
+def ensure(height_group=None, *, scheme=core.DEFAULT_SCHEME, world=False, uv_map="", name=None):
+    """The group "Bumpkit Normal from Height" (or ``name``) for ``height_group`` (default: the
+    lean brick height "Bumpkit Brick Height") and ``scheme`` (see :func:`build` for ``world``
+    and ``uv_map``). The same options reuse it; changed options rebuild it in place.
     """
+    if height_group is None:
+        from . import brick
+
+        height_group = brick.ensure("Bumpkit Brick Height", height_only=True)
     scheme = core.check_scheme(scheme)
     check_height_group(height_group)
     options = {"scheme": scheme, "height_group": height_group.name, "world": bool(world), "uv_map": uv_map}
-    return ensure_group(name or GROUP_NAME, options,
-                        lambda tree: build_normal_group(tree, height_group, scheme, bool(world), uv_map))
+    return TECHNIQUE.ensure(options, lambda tree: build(tree, height_group, scheme, bool(world), uv_map), name)
+
+
+node = group_node  # a Group node of a normal group, its UV wired (Texture Coordinate UV by default)
 
 
 def image_height_group(image, *, interpolation="Closest", extension="REPEAT", name=None):

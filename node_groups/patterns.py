@@ -29,8 +29,10 @@ import json
 import math
 
 from ..addon.core import patterns as core
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from ..addon.core.params import Param
+from .graph import Graph, Technique, add_param, add_socket, ensure_group
 
+TECHNIQUE = Technique("patterns", "BumpPattern", version=2)  # the default name adds the pattern's own
 TIME = Param("Time", 0.0, -1e6, 1e6, unit="s", description="Animation time of moving sine stripes")
 BIG = 1e30  # "infinity" that stays finite in float32
 TINY = 1e-9  # directions below this are clamped (sign kept)
@@ -428,7 +430,7 @@ def build(tree, pattern, *, shadows=False, uv_map="UVMap"):
         _build_raytraced(g, pattern, builder, shadows, uv_map)
 
 
-def ensure_pattern_group(pattern, *, shadows=False, name=None, uv_map="UVMap"):
+def ensure(pattern, *, shadows=False, name=None, uv_map="UVMap"):
     """The node group of a pattern (dict, file or preset name), reused while the options match.
 
     ``uv_map``: the UV map the caller wires into UV and Tangent; its tangent sign (−1 on
@@ -437,9 +439,29 @@ def ensure_pattern_group(pattern, *, shadows=False, name=None, uv_map="UVMap"):
     if shadows and pattern["kind"] == "2d":
         raise ValueError("shadows=True: 2D patterns have no bodies to cast shadows; allowed for raytraced patterns")
     check_nodes_support(pattern)
-    name = name or f"BumpPattern {pattern['name']}"
-    options = {"pattern": pattern, "shadows": bool(shadows), "uv_map": uv_map, "version": 2}
-    return ensure_group(name, options, lambda tree: build(tree, pattern, shadows=shadows, uv_map=uv_map))
+    name = name or f"{TECHNIQUE.group_name} {pattern['name']}"
+    options = {"pattern": pattern, "shadows": bool(shadows), "uv_map": uv_map}
+    return TECHNIQUE.ensure(options, lambda tree: build(tree, pattern, shadows=shadows, uv_map=uv_map), name)
+
+
+def node(tree, group, *, uv_map="UVMap"):
+    """A Group node of pattern ``group`` in material ``tree``, its UV and Tangent read from
+    ``uv_map`` (the map the group was built for)."""
+    pattern_node = tree.nodes.new("ShaderNodeGroup")
+    pattern_node.node_tree = group
+    wire_uv_map(tree, pattern_node, uv_map)
+    return pattern_node
+
+
+def wire_uv_map(tree, pattern_node, uv_map):
+    """UV Map and Tangent nodes of ``uv_map`` into the pattern node's UV and Tangent inputs."""
+    coords = tree.nodes.new("ShaderNodeUVMap")
+    coords.uv_map = uv_map
+    tree.links.new(coords.outputs["UV"], pattern_node.inputs["UV"])
+    tangent = tree.nodes.new("ShaderNodeTangent")
+    tangent.direction_type = "UV_MAP"
+    tangent.uv_map = uv_map
+    tree.links.new(tangent.outputs["Tangent"], pattern_node.inputs["Tangent"])
 
 
 def pattern_material(obj, pattern, *, backend="nodes", shadows=False, light=(0.0, 0.0, 1.0), uv_map="UVMap",
@@ -458,21 +480,14 @@ def pattern_material(obj, pattern, *, backend="nodes", shadows=False, light=(0.0
     pattern = core.load(pattern)
     material, tree, emission = emission_material(name or f"BumpPattern {pattern['name']}", obj=obj)
     if backend == "osl":
-        node = patterns_osl.script_node(tree, pattern, shadows=shadows)
+        pattern_node = patterns_osl.script_node(tree, pattern, shadows=shadows)
         sign = tree.nodes.new("ShaderNodeGroup")
         sign.node_tree = ensure_sign_group(uv_map)
-        tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
+        tree.links.new(sign.outputs["Sign"], pattern_node.inputs["TangentSign"])
+        wire_uv_map(tree, pattern_node, uv_map)
     else:
-        node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = ensure_pattern_group(pattern, shadows=shadows, uv_map=uv_map)
-    coords = tree.nodes.new("ShaderNodeUVMap")
-    coords.uv_map = uv_map
-    tree.links.new(coords.outputs["UV"], node.inputs["UV"])
-    tangent = tree.nodes.new("ShaderNodeTangent")
-    tangent.direction_type = "UV_MAP"
-    tangent.uv_map = uv_map
-    tree.links.new(tangent.outputs["Tangent"], node.inputs["Tangent"])
+        pattern_node = node(tree, ensure(pattern, shadows=shadows, uv_map=uv_map), uv_map=uv_map)
     if shadows:
-        node.inputs["Light"].default_value = tuple(light)
-    tree.links.new(node.outputs["Color"], emission.inputs["Color"])
-    return material, tree, node, emission
+        pattern_node.inputs["Light"].default_value = tuple(light)
+    tree.links.new(pattern_node.outputs["Color"], emission.inputs["Color"])
+    return material, tree, pattern_node, emission

@@ -9,7 +9,7 @@ stage (like a refinement step or a shadow sample) is built once into a group tha
 with the same height source shares (``Graph.repeat`` and ``Graph.call``), so a rebuild stays
 short at any step count.
 
-Build-time options (each change rebuilds the group in place, see :func:`ensure_pom_group`):
+Build-time options (each change rebuilds the group in place, see :func:`ensure`):
 ``max_steps`` (stages), ``refinement`` + ``refine_steps``, ``depth_units`` ("UV" or
 "SCENE"), ``clamp_uv`` (silhouette alpha), ``shadow_steps`` (0 = no shadow nodes), ``lod``,
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
@@ -38,9 +38,10 @@ search refine its hit before the refinement stages, which are built after the la
 """
 
 from ..addon.core import pom as core
-from .graph import Graph, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit POM"
+TECHNIQUE = Technique("pom", GROUP_NAME, version=1, parameters=core.PARAMS)
 STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
 DEPTH_UNITS = ("UV", "SCENE")
 # Closest and Linear only: each has a numpy twin (core.closest_sampler, core.bilinear_sampler)
@@ -186,7 +187,7 @@ def _ray(g, p, ref, uv0):
     return lambda h: g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
 
 
-def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
+def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
               clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
               interpolation="Linear", spare_stages="freeze"):
     """Fill ``tree`` with the tracer for these options (see the module docstring)."""
@@ -356,10 +357,12 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     return tree
 
 
-def ensure_pom_group(height, *, name=GROUP_NAME, max_steps=32, refinement="pom", refine_steps=4,
-                     depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-                     uv_map="UVMap", interpolation="Linear", spare_stages="freeze"):
-    """The node group ``name`` for these options: reused when unchanged, rebuilt in place otherwise."""
+def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
+           depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze"):
+    """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
+    relief) for these options: reused when unchanged, rebuilt in place otherwise."""
+    height = demo_height_group() if height is None else height
     check_height_source(height)
     core.check_spare_stages(spare_stages)
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
@@ -369,16 +372,16 @@ def ensure_pom_group(height, *, name=GROUP_NAME, max_steps=32, refinement="pom",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages)
 
-    def build(tree):
-        build_pom(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
-                  depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
-                  normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-                  spare_stages=spare_stages)
+    def build_tracer(tree):
+        build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
+              depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
+              normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
+              spare_stages=spare_stages)
 
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build_tracer, name)
 
 
-def pom_node(tree, group, *, uv_map="UVMap"):
+def node(tree, group, *, uv_map="UVMap"):
     """A Group node of ``group`` in material ``tree`` with a UV Map node of ``uv_map`` on its UV
     (``""``: the active render UV map; pass the group's own ``uv_map``)."""
     uv = tree.nodes.new("ShaderNodeUVMap")
@@ -388,6 +391,9 @@ def pom_node(tree, group, *, uv_map="UVMap"):
     tree.links.new(uv.outputs["UV"], node.inputs["UV"])
     uv.location = (node.location.x - 200, node.location.y)
     return node
+
+
+ensure_pom_group, pom_node = ensure, node  # the names the benches call
 
 
 def demo_height_group(name="Bumpkit Demo Height"):

@@ -32,11 +32,12 @@ import bpy
 
 from ..addon import compat
 from ..addon.core import sps as core
-from .graph import Graph, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, ensure_group
 
 GROUP_NAME = "Bumpkit SPS"
 
 PARAMS = core.PARAMS  # every public parameter: unit, default, range
+TECHNIQUE = Technique("sps", GROUP_NAME, version=1, parameters=tuple(PARAMS.values()))
 DEFAULT_LIGHT = (0.0, 0.0, 1.0)
 DEFAULT_DIRECTION = (1.0, 0.0, 0.0)
 DEFAULT_CENTRE = (0.5, 0.5, 0.0)
@@ -501,10 +502,23 @@ def build(tree, options):
     _Builder(tree, check_options(options)).build()
 
 
-def ensure(options=None, *, name=GROUP_NAME, **overrides):
-    """The SPS node group for ``options`` (reused when unchanged, rebuilt in place otherwise)."""
+def ensure(options=None, *, name=None, **overrides):
+    """The SPS node group ``name`` (default "Bumpkit SPS") for ``options`` (reused when
+    unchanged, rebuilt in place otherwise)."""
     opts = check_options(options, **overrides)
-    return ensure_group(name, opts, lambda tree: build(tree, opts))
+    return TECHNIQUE.ensure(opts, lambda tree: build(tree, opts), name)
+
+
+def node(tree, group, **inputs):
+    """A Group node of SPS ``group`` in material ``tree`` with ``inputs`` (name → value) set."""
+    group_node = tree.nodes.new("ShaderNodeGroup")
+    group_node.node_tree = group
+    for key, value in inputs.items():
+        if key not in group_node.inputs:
+            raise ValueError(f"value {key!r}: not an input of this group "
+                             f"({', '.join(s.name for s in group_node.inputs)})")
+        group_node.inputs[key].default_value = value
+    return group_node
 
 
 def check_object(obj, uv_map=""):
@@ -538,19 +552,14 @@ def build_material(material, options=None, *, preset="brushed", values=None, gro
     tree = material.node_tree
     tree.nodes.clear()
     output = tree.nodes.new("ShaderNodeOutputMaterial")
-    node = tree.nodes.new("ShaderNodeGroup")
-    node.node_tree = group
-    node.location = (-250.0, 0.0)
-    tree.links.new(node.outputs["Shader"], output.inputs["Surface"])
-    for key, value in inputs.items():
-        if key not in node.inputs:
-            raise ValueError(f"value {key!r}: not an input of this group ({', '.join(s.name for s in node.inputs)})")
-        node.inputs[key].default_value = value
+    sps_node = node(tree, group, **inputs)
+    sps_node.location = (-250.0, 0.0)
+    tree.links.new(sps_node.outputs["Shader"], output.inputs["Surface"])
     if opts["mask"] == "sine":
-        curve = node.inputs["Time"].driver_add("default_value")
+        curve = sps_node.inputs["Time"].driver_add("default_value")
         fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
         curve.driver.expression = f"frame / {fps!r}"
-    return node
+    return sps_node
 
 
 def apply_material(obj, options=None, *, name="SPS", preset="brushed", values=None, **overrides):

@@ -9,7 +9,7 @@ import pytest
 from bumpkit import render
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.osl_support import osl_source, script_node
-from bumpkit.node_groups.brick import PARAMS, brick_group, brick_node
+from bumpkit.node_groups.brick import PARAMS, ensure as brick_group, node as brick_node
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import assert_image_close, nonfinite_pixels
 

@@ -11,7 +11,7 @@ from bumpkit import render
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import pom
-from bumpkit.node_groups.brick import brick_group
+from bumpkit.node_groups.brick import ensure as brick_group
 from bumpkit.node_groups.brick_wall import brick_wall_material
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
@@ -128,7 +128,7 @@ def test_wall_renders_finite_at_grazing_views_and_shades_bricks_and_mortar(engin
 
 def test_brick_height_group_is_a_valid_tracer_height_source():
     from bumpkit.node_groups.normals import check_height_group
-    from bumpkit.node_groups.pom import ensure_pom_group
+    from bumpkit.node_groups.pom import ensure as ensure_pom_group
 
     group = brick_group("Brick H", height_only=True, **VALUES)
     assert check_height_group(group) == group

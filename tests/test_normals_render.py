@@ -113,10 +113,10 @@ def test_node_schemes_and_group_match_numpy(engine):
         normal = nodes.normal_from_height(g, sample, uv, scheme=scheme, texel=TEXEL, strength=STRENGTH)
         render.aov_output(tree, normal.socket, f"n{scheme}")
         aovs[f"n{scheme}"] = "COLOR"
-    wrapped = nodes.ensure_normal_group(nodes.image_height_group(image, extension="REPEAT"), scheme=8)
+    wrapped = nodes.ensure(nodes.image_height_group(image, extension="REPEAT"), scheme=8)
     node = group_node(tree, wrapped, uv.socket, **{"Strength": STRENGTH, "Texel U": TEXEL[0], "Texel V": TEXEL[1]})
     render.aov_output(tree, node.outputs["Normal"], "wrapped8")
-    wave_group = nodes.ensure_normal_group(procedural_height_group(), scheme="sobel", name="Wave normal")
+    wave_group = nodes.ensure(procedural_height_group(), scheme="sobel", name="Wave normal")
     node = group_node(tree, wave_group, uv.socket, **{"Strength": 0.04, "Texel U": 0.01, "Texel V": 0.02})
     render.aov_output(tree, node.outputs["Normal"], "wave")
     aovs.update(wrapped8="COLOR", wave="COLOR")
@@ -225,7 +225,7 @@ def test_extreme_cases_nodes_are_finite_unit_normals():
     _, tree, _ = render.emission_material(obj=plane)
     g = Graph(tree)
     uv = g.out(g.node("ShaderNodeTexCoord"), "UV")
-    group = nodes.ensure_normal_group(nodes.image_height_group(image, extension="EXTEND"), scheme=4)
+    group = nodes.ensure(nodes.image_height_group(image, extension="EXTEND"), scheme=4)
     aovs = {}
     for index, (strength, texel) in enumerate(EXTREMES):
         for scheme in (8, "sobel"):  # inline, numbers folded
@@ -260,7 +260,7 @@ def test_extreme_cases_group_in_both_engines(engine):
     plane = render.uv_plane(size=2.0)
     _, tree, _ = render.emission_material(obj=plane)
     uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
-    group = nodes.ensure_normal_group(nodes.image_height_group(image, extension="EXTEND"), scheme=4)
+    group = nodes.ensure(nodes.image_height_group(image, extension="EXTEND"), scheme=4)
     aovs = {}
     for index, (strength, texel) in enumerate(EXTREMES):
         node = group_node(tree, group, uv, **{"Strength": strength, "Texel U": texel[0], "Texel V": texel[1]})
@@ -290,7 +290,7 @@ def test_nodes_built_follow_the_scheme_and_groups_are_reused():
     source = procedural_height_group()
     counts = {}
     for scheme in normals.SCHEMES:
-        group = nodes.ensure_normal_group(source, scheme=scheme, name=f"N {scheme}")
+        group = nodes.ensure(source, scheme=scheme, name=f"N {scheme}")
         counts[scheme] = count_nodes(group, recursive=False)
     reads = {s: counts[s]["ShaderNodeGroup"] for s in normals.SCHEMES}
     assert reads == {2: 3, 4: 5, 8: 9, "central": 4, "sobel": 8}
@@ -306,14 +306,14 @@ def test_nodes_built_follow_the_scheme_and_groups_are_reused():
     assert cross == {2: 1, 4: 4, 8: 8, "central": 0, "sobel": 0}
     assert unit == {2: 3, 4: 5, 8: 11, "central": 1, "sobel": 1}
 
-    first = nodes.ensure_normal_group(source, scheme=4)
+    first = nodes.ensure(source, scheme=4)
     material = bpy.data.materials.new("User")
     if bpy.app.version < (5, 0, 0):
         material.use_nodes = True
     material.node_tree.nodes.new("ShaderNodeGroup").node_tree = first
     before = len(bpy.data.node_groups)
-    assert nodes.ensure_normal_group(source, scheme=4) == first and len(bpy.data.node_groups) == before
-    rebuilt = nodes.ensure_normal_group(source, scheme=2)
+    assert nodes.ensure(source, scheme=4) == first and len(bpy.data.node_groups) == before
+    rebuilt = nodes.ensure(source, scheme=2)
     assert rebuilt.name == nodes.GROUP_NAME and len(bpy.data.node_groups) == before
     user = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
     assert user.node_tree == rebuilt
@@ -341,7 +341,7 @@ def test_bad_builder_input_is_refused():
     with pytest.raises(ValueError, match=r"texel=\(0.0, 0.1\)"):
         nodes.normal_from_height(g, lambda q: q.x, uv, texel=(0.0, 0.1))
     with pytest.raises(ValueError, match=r"height_group='Scratch': needs a Vector input \"UV\""):
-        nodes.ensure_normal_group(tree)
+        nodes.ensure(tree)
     assert math.isclose(nodes.STRENGTH.default, 0.05)
 
 
@@ -349,7 +349,7 @@ def test_world_normal_output_follows_rotation_and_mirrored_uvs(engine):
     """Three planes share one material: as built, turned 90° about Z, and with U mirrored.
     World = tangent on the first; (−y, x, z) on the turned one; (−x, y, z) on the mirrored one
     (the UV map's tangent sign at work)."""
-    group = nodes.ensure_normal_group(procedural_height_group(), scheme=4, world=True)
+    group = nodes.ensure(procedural_height_group(), scheme=4, world=True)
     material = None
     planes = []
     for index in range(3):

@@ -220,22 +220,22 @@ def test_generated_osl_holds_only_what_the_pattern_uses():
 
 
 def test_node_group_builds_only_what_options_need():
-    plain = count_nodes(NP.ensure_pattern_group("rivets", name="a"))
-    shadowed = count_nodes(NP.ensure_pattern_group("rivets", shadows=True, name="b"))
+    plain = count_nodes(NP.ensure("rivets", name="a"))
+    shadowed = count_nodes(NP.ensure("rivets", shadows=True, name="b"))
     assert sum(shadowed.values()) > sum(plain.values())
     # one group node reads the tangent sign; the others intersect a body in a cell
     assert shadowed["ShaderNodeGroup"] - 1 == 2 * (plain["ShaderNodeGroup"] - 1) == 8  # 2 × 2 cells, ×2 with shadows
-    knurl = count_nodes(NP.ensure_pattern_group("knurling", name="c"))
+    knurl = count_nodes(NP.ensure("knurling", name="c"))
     assert knurl["ShaderNodeGroup"] - 1 == 9 * 2  # bodies leave their cell: 3 × 3 cells × 2 cylinders
-    plate = count_nodes(NP.ensure_pattern_group("sine_and_holes", name="d"))
+    plate = count_nodes(NP.ensure("sine_and_holes", name="d"))
     assert plate["ShaderNodeGroup"] == 1 and plate["ShaderNodeMath"] < 80
-    group = NP.ensure_pattern_group("rivets", name="a")
-    assert NP.ensure_pattern_group("rivets", name="a") == group and "Light" not in group.interface.items_tree
+    group = NP.ensure("rivets", name="a")
+    assert NP.ensure("rivets", name="a") == group and "Light" not in group.interface.items_tree
     with pytest.raises(ValueError, match=r"bodies\[0\].type='torus': the node group supports sphere, cylinder"):
-        NP.ensure_pattern_group("chain_mail")
+        NP.ensure("chain_mail")
     far = {**P.load("rivets"), "reach": 2}  # the node group unrolls reach 1 only
     with pytest.raises(ValueError, match=r"reach=2: the node group tests the 3 × 3 cells .* use the OSL backend"):
-        NP.ensure_pattern_group(far)
+        NP.ensure(far)
     source = patterns_osl.generate(far)  # OSL follows the reach
     assert "for (int j = -2; j <= 2; j++)" in source and "for (int i = -2; i <= 2; i++)" in source
 

@@ -32,7 +32,7 @@ def test_node_counts_grow_with_the_options_and_only_with_them():
     height = builder.demo_height_group()
 
     def build(name, **options):
-        return own(builder.ensure_pom_group(height, name=name, **options))
+        return own(builder.ensure(height, name=name, **options))
 
     base = build("a", max_steps=8, refinement="none")
     more = build("b", max_steps=16, refinement="none")
@@ -70,10 +70,10 @@ def test_node_counts_grow_with_the_options_and_only_with_them():
 
 def test_sockets_follow_the_options():
     height = builder.demo_height_group()
-    plain = builder.ensure_pom_group(height, name="plain", max_steps=4)
+    plain = builder.ensure(height, name="plain", max_steps=4)
     names = {s.name for s in plain.interface.items_tree if s.in_out == "INPUT"}
     assert names == {"UV", "Depth", "Reference", "Min Steps"}
-    full = builder.ensure_pom_group(height, name="full", max_steps=4, shadow_steps=2, lod=True, normal_scheme=2,
+    full = builder.ensure(height, name="full", max_steps=4, shadow_steps=2, lod=True, normal_scheme=2,
                                     depth_units="SCENE")
     names = {s.name for s in full.interface.items_tree if s.in_out == "INPUT"}
     assert {"Light Direction", "Shadow Sharpness", "LOD Start", "LOD Length", "Texel U", "Tile Size U"} <= names
@@ -85,11 +85,11 @@ def test_sockets_follow_the_options():
 
 def test_same_options_reuse_the_group_and_changed_ones_rebuild_it_in_place():
     height = builder.demo_height_group()
-    first = builder.ensure_pom_group(height, max_steps=8)
+    first = builder.ensure(height, max_steps=8)
     material, tree, _ = render.emission_material("user")
-    node = builder.pom_node(tree, first)
-    assert builder.ensure_pom_group(height, max_steps=8) is first
-    rebuilt = builder.ensure_pom_group(height, max_steps=12, refinement="binary")
+    node = builder.node(tree, first)
+    assert builder.ensure(height, max_steps=8) is first
+    rebuilt = builder.ensure(height, max_steps=12, refinement="binary")
     assert rebuilt.name == builder.GROUP_NAME and node.node_tree == rebuilt
     assert not any(g.name.startswith(builder.GROUP_NAME + ".") for g in bpy.data.node_groups)
 
@@ -97,20 +97,20 @@ def test_same_options_reuse_the_group_and_changed_ones_rebuild_it_in_place():
 def test_bad_options_and_sources_are_refused():
     height = builder.demo_height_group()
     with pytest.raises(ValueError, match="refinement='relief'"):
-        builder.ensure_pom_group(height, refinement="relief")
+        builder.ensure(height, refinement="relief")
     with pytest.raises(ValueError, match="max_steps=0"):
-        builder.ensure_pom_group(height, max_steps=0)
+        builder.ensure(height, max_steps=0)
     with pytest.raises(ValueError, match="spare_stages='refine': allowed are freeze, halve"):
-        builder.ensure_pom_group(height, spare_stages="refine")
+        builder.ensure(height, spare_stages="refine")
     with pytest.raises(ValueError, match="depth_units='mm'"):
-        builder.ensure_pom_group(height, depth_units="mm")
+        builder.ensure(height, depth_units="mm")
     with pytest.raises(ValueError, match="scheme=3"):
-        builder.ensure_pom_group(height, normal_scheme=3)
+        builder.ensure(height, normal_scheme=3)
     wrong = bpy.data.node_groups.new("wrong", "ShaderNodeTree")
     with pytest.raises(ValueError, match="height_group='wrong'"):
-        builder.ensure_pom_group(wrong)
+        builder.ensure(wrong)
     with pytest.raises(ValueError, match="height=3"):
-        builder.ensure_pom_group(3)
+        builder.ensure(3)
     assert builder.GROUP_NAME not in bpy.data.node_groups  # nothing half-built
 
 
@@ -148,7 +148,7 @@ def _plane(name, x, *, y=0.0, material=None, size=SIZE):
 
 def _pom_material(name, group, sockets=None, *, uv_offset=None, uv_map="UVMap"):
     material, tree, emission = render.emission_material(name)
-    node = builder.pom_node(tree, group, uv_map=uv_map)
+    node = builder.node(tree, group, uv_map=uv_map)
     if uv_offset is not None:
         add = tree.nodes.new("ShaderNodeVectorMath")
         add.inputs[1].default_value = uv_offset
@@ -254,7 +254,7 @@ def test_image_height_sources_linear_and_closest_non_square_8_16_32_bit(tmp_path
             image, stored = _png16(kind, smooth, tmp_path)
         else:
             image, stored = _image(kind, smooth, float_buffer=float_buffer)
-        group = builder.ensure_pom_group(image, name=f"POM {kind}", max_steps=16, refinement="secant", refine_steps=2,
+        group = builder.ensure(image, name=f"POM {kind}", max_steps=16, refinement="secant", refine_steps=2,
                                          interpolation=interpolation)
         plane = _plane(kind, (index - 1.5) * 2.0, material=_pom_material(kind, group, {"Min Steps": 8}))
         sampler = (core.bilinear_sampler if interpolation == "Linear" else core.closest_sampler)(stored)
@@ -334,7 +334,7 @@ def test_osl_reads_a_height_image_by_path(tmp_path):
 def test_the_chosen_uv_map_and_its_tangent_sign_steer_the_ray():
     """A second, mirrored UV map "Detail": tracing along it must not follow the first map."""
     height = builder.demo_height_group()
-    group = builder.ensure_pom_group(height, name="POM detail", max_steps=16, refinement="pom", uv_map="Detail")
+    group = builder.ensure(height, name="POM detail", max_steps=16, refinement="pom", uv_map="Detail")
     plane = _plane("detail", 0.0, material=_pom_material("detail", group, {"Min Steps": 8}, uv_map="Detail"))
     layer = plane.data.uv_layers.new(name="Detail")
     uv = np.zeros(len(layer.data) * 2, np.float32)
@@ -359,7 +359,7 @@ def test_an_empty_uv_map_name_follows_the_active_map_of_any_name():
     sign and the surface UV all come from it, in the node group and the OSL script."""
     built_maps = []
     height = builder.demo_height_group()
-    group = builder.ensure_pom_group(height, name="POM active", max_steps=16, refinement="pom", uv_map="")
+    group = builder.ensure(height, name="POM active", max_steps=16, refinement="pom", uv_map="")
     for node in group.nodes:  # Blender's nodes take "" as the default (active render) map
         if node.bl_idname in ("ShaderNodeTangent", "ShaderNodeNormalMap"):
             built_maps.append(node.uv_map)
@@ -442,7 +442,7 @@ def test_normals_of_a_non_square_height_image_match_numpy_in_nodes_and_osl(tmp_p
     image = bpy.data.images.load(str(path))
     image.colorspace_settings.name = "Non-Color"
     texel = (1 / 64, 1 / 32)  # the reference's; the shaders get theirs from the image
-    group = builder.ensure_pom_group(image, name="POM image normals", max_steps=16, refinement="secant",
+    group = builder.ensure(image, name="POM image normals", max_steps=16, refinement="secant",
                                      refine_steps=2, normal_scheme=4)
     shader_texel = builder.image_texel(image)
     sockets = {"Min Steps": 8, "Texel U": shader_texel[0], "Texel V": shader_texel[1]}
@@ -481,7 +481,7 @@ def test_scene_units_respect_object_scale_in_nodes_and_osl():
     from bumpkit.addon.core import normals as core_normals
 
     height = builder.demo_height_group()
-    group = builder.ensure_pom_group(height, name="POM scene", max_steps=16, refinement="pom", depth_units="SCENE",
+    group = builder.ensure(height, name="POM scene", max_steps=16, refinement="pom", depth_units="SCENE",
                                      normal_scheme=4)
     sockets = {"Depth": 0.06, "Min Steps": 8, "Tile Size U": SIZE, "Tile Size V": SIZE}
     material = _pom_material("scene", group, sockets)
@@ -528,7 +528,7 @@ def test_scene_units_respect_object_scale_in_nodes_and_osl():
 
 def test_lod_fades_to_the_plain_uv_with_camera_depth():
     height = builder.demo_height_group()
-    group = builder.ensure_pom_group(height, name="POM lod", max_steps=16, lod=True)
+    group = builder.ensure(height, name="POM lod", max_steps=16, lod=True)
     plane = _plane("lod", 0.0, material=_pom_material("lod", group, {"LOD Start": 9.5, "LOD Length": 1.0, "Min Steps": 8}))
     resolution = (32, 32)
     camera = render.camera_ortho(scale=2.0, view_deg=45.0, azimuth_deg=270.0, distance=10.0)
@@ -685,7 +685,7 @@ def test_stiff_cases_render_finite_and_bounded(engine):
         cases = {k: cases[k] for k in ("z clamp", "depth 10x", "constant 0", "uv 1e5", "stretch V", "no uv map")}
     planes, groups = {}, {}
     for index, (name, (height, options, sockets, extra)) in enumerate(cases.items()):
-        group = builder.ensure_pom_group(height, name=f"POM {name}", **options)
+        group = builder.ensure(height, name=f"POM {name}", **options)
         sockets = dict(sockets)
         if options.get("shadow_steps"):
             sockets["Light Direction"] = STIFF_LIGHT
@@ -839,7 +839,7 @@ def test_a_thin_object_seen_edge_on_traces_and_shades_like_numpy():
 
     edge = 2 * SLAB_HALF
     depth, tiles = 0.004, {"top": (edge, edge), "front": (edge, edge * SLAB_SQUEEZE)}
-    group = builder.ensure_pom_group(builder.demo_height_group(), name="POM slab", max_steps=16, refinement="secant",
+    group = builder.ensure(builder.demo_height_group(), name="POM slab", max_steps=16, refinement="secant",
                                      refine_steps=2, depth_units="SCENE", normal_scheme=4)
     sockets = {"Depth": depth, "Min Steps": 8, "Tile Size U": edge, "Tile Size V": edge}
     material = _pom_material("slab", group, sockets)

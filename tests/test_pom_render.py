@@ -122,8 +122,8 @@ def build_scene(*, osl=False):
             tree.links.new(node.outputs["Shadow" if opts.get("shadow_steps") else "Height"], comb.inputs[2])
             tree.links.new(comb.outputs[0], emission.inputs["Color"])
         else:
-            group = builder.ensure_pom_group(height, name=f"POM {name}", **opts)
-            node = builder.pom_node(tree, group)
+            group = builder.ensure(height, name=f"POM {name}", **opts)
+            node = builder.node(tree, group)
             for key, value in case["sockets"].items():
                 node.inputs[key].default_value = value
             if "Light Direction" in node.inputs:
@@ -333,11 +333,11 @@ def test_self_shadow_follows_a_sun_and_a_point_light(engine):
     point = bpy.data.objects.new("Point", bpy.data.lights.new("Point", "POINT"))
     bpy.context.scene.collection.objects.link(point)
     point.location = tuple(point_position)
-    group = builder.ensure_pom_group(builder.demo_height_group(), name="POM lit", max_steps=8, refinement="pom",
+    group = builder.ensure(builder.demo_height_group(), name="POM lit", max_steps=8, refinement="pom",
                                      shadow_steps=steps)
     for p, light in enumerate((render.sun(tuple(sun_rays)), point)):
         material, tree, emission = render.emission_material(f"lit {p}")
-        node = builder.pom_node(tree, group)
+        node = builder.node(tree, group)
         node.inputs["Depth"].default_value = depth
         drive_light_direction(node.inputs["Light Direction"], light)
         tree.links.new(node.outputs["Shadow"], emission.inputs["Color"])

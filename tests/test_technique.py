@@ -1,0 +1,39 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Every technique module follows one builder protocol, and its version decides reuse."""
+
+import importlib
+import json
+from dataclasses import replace
+
+import bpy
+import pytest
+
+from bumpkit.node_groups import catalog
+from bumpkit.node_groups.graph import Technique
+
+MODULES = sorted({asset.module for asset in catalog.ASSETS} | {".dspatch_variation"})
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_technique_modules_state_the_protocol(name):
+    module = importlib.import_module(name, "bumpkit.node_groups")
+    technique = module.TECHNIQUE
+    assert isinstance(technique, Technique) and technique.key and technique.group_name
+    assert isinstance(technique.version, int) and technique.version >= 1
+    if name != ".dspatch_variation":  # its groups need a baked patchmap: tested in test_dspatch
+        assert all(callable(getattr(module, function)) for function in ("build", "ensure", "node"))
+
+
+@pytest.mark.parametrize("asset", catalog.ASSETS, ids=lambda asset: asset.key)
+def test_a_new_version_rebuilds_the_saved_group(asset, monkeypatch):
+    module = importlib.import_module(asset.module, "bumpkit.node_groups")
+    group = asset.build()
+    signature = json.loads(group["bumpkit_options"])
+    assert (signature["technique"], signature["version"]) == (module.TECHNIQUE.key, module.TECHNIQUE.version)
+    assert asset.build() == group  # unchanged: reused
+    pointer, name = group.as_pointer(), group.name
+    monkeypatch.setattr(module, "TECHNIQUE", replace(module.TECHNIQUE, version=module.TECHNIQUE.version + 1))
+    rebuilt = asset.build()
+    assert rebuilt.as_pointer() != pointer and rebuilt.name == name
+    assert json.loads(rebuilt["bumpkit_options"])["version"] == module.TECHNIQUE.version
+    assert sum(g.name.startswith(rebuilt.name + ".") for g in bpy.data.node_groups) == 0
