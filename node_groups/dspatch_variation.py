@@ -18,21 +18,14 @@ arithmetic follows ``addon/core/brick.py`` (section "DSPatch variation"), the sp
 
 import math
 
+from ..addon.core import dspatch as core
 from .brick import _values, ensure as brick_group
-from ..addon.core.params import Param
 from .graph import Graph, Technique, add_param, add_socket
 
 # One version for the variation group and the height groups built around it.
-TECHNIQUE = Technique("dspatch", "Bumpkit DSPatch Variation", version=2)
-INTENSITY = Param("Intensity", 0.05, -10.0, 10.0, unit="height units per patch unit",
-                  description="patch scale where the mask is 1 (bricks)")
-MORTAR_INTENSITY = Param("Mortar Intensity", 0.0, -10.0, 10.0, unit="height units per patch unit",
-                         description="patch scale where the mask is 0 (mortar)")
-PATCH_SEED = Param("Patch Seed", 0.0, -1e6, 1e6, description="seed of the patch choice per id")
-CELLS_X = Param("Cells X", 4.0, 1.0, 1e4, unit="cells per tile", description="patch cells along U")
-CELLS_Y = Param("Cells Y", 4.0, 1.0, 1e4, unit="cells per tile", description="patch cells along V")
-AMPLITUDE = Param("Amplitude", 0.25, -10.0, 10.0, unit="height units per patch unit", description="patch scale")
-OFFSET = Param("Offset", 0.5, -10.0, 10.0, unit="height units", description="height where the patches are 0")
+TECHNIQUE = Technique("dspatch", "Bumpkit DSPatch Variation", version=2, parameters=core.PARAMS)
+INTENSITY, MORTAR_INTENSITY, PATCH_SEED = core.INTENSITY, core.MORTAR_INTENSITY, core.PATCH_SEED
+CELLS_X, CELLS_Y, AMPLITUDE, OFFSET = core.CELLS_X, core.CELLS_Y, core.AMPLITUDE, core.OFFSET
 
 
 def check_layout(layout):

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import bpy
 
-from ..addon.core.params import Param
+from ..addon.core.params import Param  # add_param reads one; importable from here too
 
 FLOAT_TYPES = ("VALUE", "INT", "BOOLEAN")
 

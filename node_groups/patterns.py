@@ -29,11 +29,12 @@ import json
 import math
 
 from ..addon.core import patterns as core
-from ..addon.core.params import Param
 from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .idioms import bitangent_sign, select
 
-TECHNIQUE = Technique("patterns", "BumpPattern", version=2)  # the default name adds the pattern's own
-TIME = Param("Time", 0.0, -1e6, 1e6, unit="s", description="Animation time of moving sine stripes")
+TIME = core.TIME
+# a group's default name is "BumpPattern <pattern name>"
+TECHNIQUE = Technique("patterns", "BumpPattern", version=3, parameters=(TIME,))
 BIG = 1e30  # "infinity" that stays finite in float32
 TINY = 1e-9  # directions below this are clamped (sign kept)
 
@@ -83,7 +84,7 @@ class _Builder:
         g = self.g
         if any(isinstance(v, type(flag)) and v.is_vector for v in (a, b)):
             return g.mix(flag, a, b)
-        return g.math("MULTIPLY_ADD", b, flag, a * (1.0 - flag))
+        return select(g, flag, b, a)
 
     def quadratic(self, a, b, c, disc):
         """Stable roots of a t² + 2 b t + c (a clamped away from 0): (real, t0, t1)."""
@@ -272,9 +273,7 @@ def ensure_sign_group(uv_map="UVMap"):
     """A small group with one output ``Sign``: the tangent sign of the UV map ``uv_map`` (+1, or
     −1 on mirrored islands, where V runs along −N × T).
 
-    The Tangent node is unsigned; a Normal Map node of the UV map fed a tangent-space vector
-    tilted towards +V turns the sign into a direction: sign = sign(N' · (N × T)). An empty
-    ``uv_map`` means the active render UV map.
+    Read by :func:`.idioms.bitangent_sign`; an empty ``uv_map`` means the active render UV map.
     """
     def build(tree):
         add_socket(tree, "Sign", "OUTPUT", "NodeSocketFloat", description="+1, or −1 on mirrored UV islands")
@@ -282,12 +281,9 @@ def ensure_sign_group(uv_map="UVMap"):
         tangent = g.node("ShaderNodeTangent", direction_type="UV_MAP")
         tangent.uv_map = uv_map
         n = g.out(g.node("ShaderNodeNewGeometry"), "Normal")
-        b = g.cross(n, g.out(tangent, "Tangent"))
-        probe = g.node("ShaderNodeNormalMap", {"Color": (0.5, 0.75, 1.0, 1.0)}, space="TANGENT")
-        probe.uv_map = uv_map
-        g.output("Sign", g.greater(g.dot(g.out(probe, "Normal"), b), 0.0) * 2.0 - 1.0)
+        g.output("Sign", bitangent_sign(g, g.cross(n, g.out(tangent, "Tangent")), uv_map))
 
-    return ensure_group(f".BumpPattern tangent sign {uv_map}", {"uv_map": uv_map, "version": 1}, build)
+    return ensure_group(f".BumpPattern tangent sign {uv_map}", {"uv_map": uv_map, "version": 2}, build)
 
 
 def _frame(g, uv_map):

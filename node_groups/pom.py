@@ -21,9 +21,8 @@ units), Normal (world space, unit), Shadow (1 lit .. 0), Alpha (0 where a clampe
 the tile).
 
 Tangent frame: the Tangent node gives the unsigned U tangent T of the chosen UV map; the
-sign of the bitangent (mirrored UVs) is read from a Normal Map node of the same map fed a
-fixed tangent-space vector (0, 0.5, 1): its output leans towards the signed bitangent, so
-``sign = dot(output, N × T) > 0 ? 1 : -1`` and ``B = sign · (N × T)``.
+sign of the bitangent (mirrored UVs) is read as :func:`.idioms.bitangent_sign` reads it and
+``B = sign · (N × T)``.
 
 Depth units: "UV" measures Depth in UV units (object scale does not matter); "SCENE" in
 scene units along the normal, with "Tile Size U/V" the object-space length of one UV unit;
@@ -39,6 +38,7 @@ search refine its hit before the refinement stages, which are built after the la
 
 from ..addon.core import pom as core
 from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .idioms import bitangent_sign, select
 
 GROUP_NAME = "Bumpkit POM"
 TECHNIQUE = Technique("pom", GROUP_NAME, version=1, parameters=core.PARAMS)
@@ -49,8 +49,6 @@ DEPTH_UNITS = ("UV", "SCENE")
 # run as Cubic) is a B-spline that smooths the heights rather than passing through them, and the
 # OSL script would need a lookup of its own to match it in every Cycles version.
 INTERPOLATIONS = ("Linear", "Closest")
-
-NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
 
 
 def check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme):
@@ -149,11 +147,8 @@ def _tangent_frame(g, uv_map):
     t = g.out(tangent, "Tangent")
     geometry = g.node("ShaderNodeNewGeometry", label="Geometry")
     n, view = g.out(geometry, "Normal"), g.out(geometry, "Incoming")
-    probe = g.node("ShaderNodeNormalMap", {"Color": NORMAL_MAP_PROBE}, space="TANGENT", uv_map=uv_map,
-                   label="Bitangent sign")
     nxt = g.cross(n, t)
-    sign = g.math("MULTIPLY_ADD", g.greater(g.dot(g.out(probe, "Normal"), nxt), 0.0), 2.0, -1.0)
-    b = g.scale(nxt, sign)
+    b = g.scale(nxt, bitangent_sign(g, nxt, uv_map))
     return t, b, n, view
 
 
@@ -283,8 +278,8 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
             above = sg.greater(f_m, 0.0)
             below = 1.0 - above
 
-            def pick(x_above, x_below):  # exact select: one product is 0, the other × 1
-                return sg.math("MULTIPLY_ADD", x_above, above, x_below * below)
+            def pick(x_above, x_below):
+                return select(sg, above, x_above, x_below, not_flag=below)
 
             return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
 

@@ -33,6 +33,7 @@ import bpy
 from ..addon import compat
 from ..addon.core import sps as core
 from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .idioms import bitangent_sign, fold, select
 
 GROUP_NAME = "Bumpkit SPS"
 
@@ -165,24 +166,21 @@ class _Builder:
         """World tangent frame: T (UV-map tangent), B = ±N × T, N; and 'has tangent' (0/1).
 
         The Tangent node is unsigned; the sign of the UV map (−1 on mirrored islands) is read
-        from a Normal Map node tilted slightly towards its bitangent: sign = sign(N' · (N × T)).
+        by :func:`.idioms.bitangent_sign`.
         """
         g = self.g
         tangent = g.node("ShaderNodeTangent", direction_type="UV_MAP")
         tangent.uv_map = self.opts["uv_map"]
         t = g.out(tangent, "Tangent")
         n = g.out(g.node("ShaderNodeNewGeometry"), "Normal")
-        b = g.cross(n, t)
-        probe = g.node("ShaderNodeNormalMap", {"Color": (0.5, 0.75, 1.0, 1.0)}, space="TANGENT")
-        probe.uv_map = self.opts["uv_map"]
-        positive = g.greater(g.dot(g.out(probe, "Normal"), b), 0.0)
-        b = g.scale(b, positive * 2.0 - 1.0)
+        nxt = g.cross(n, t)
+        b = g.scale(nxt, bitangent_sign(g, nxt, self.opts["uv_map"]))
         valid = g.greater(g.length(t), 0.5)
         return t, b, n, valid
 
     def select(self, ok, value, default):
         """``value`` where ``ok`` is 1, ``default`` where it is 0 (exact, unlike a Mix node)."""
-        return ok * value + (1.0 - ok) * default if default else ok * value
+        return select(self.g, ok, value, default)
 
     # brush frame (core.brush_frame) ------------------------------------------------------------
     def _cos_sin_deg(self, degrees):
@@ -292,10 +290,7 @@ class _Builder:
     # combination ----------------------------------------------------------------------------
     def add_all(self, shaders):
         g = self.g
-        total = shaders[0]
-        for shader in shaders[1:]:
-            total = g.out(g.node("ShaderNodeAddShader", [total, shader]))
-        return total
+        return fold(shaders, lambda total, shader: g.out(g.node("ShaderNodeAddShader", [total, shader])))
 
     def pbr(self, spec, diff, frame):
         g, count = self.g, self.opts["samples"]
@@ -357,13 +352,8 @@ class _Builder:
     def _combine_scalars(self, values):
         g, combine = self.g, self.opts["combine"]
         if combine == "max":
-            total = values[0]
-            for v in values[1:]:
-                total = g.max(total, v)
-            return total
-        total = values[0]
-        for v in values[1:]:
-            total = total + v
+            return fold(values, g.max)
+        total = fold(values)
         return total * (1.0 / len(values)) if combine == "scaled" else total
 
     def environment(self, spec, average, view):
@@ -378,11 +368,7 @@ class _Builder:
 
         if self.opts["environment"] == "average":
             return lookup(average)
-        colours = [lookup(n) for n in spec]
-        total = colours[0]
-        for c in colours[1:]:
-            total = total + c
-        return g.scale(total, 1.0 / len(colours))
+        return g.scale(fold([lookup(n) for n in spec]), 1.0 / len(spec))
 
     # the whole group ------------------------------------------------------------------------
     def build(self):
@@ -406,10 +392,7 @@ class _Builder:
                 spec.append(self.sample_normal(h, i, j, strength, c, s, blend, frame))
                 if diff is not None:
                     diff.append(self.sample_normal(hd, i, j, diffuse_strength, c, s, blend, frame))
-        average = spec[0]
-        for n in spec[1:]:
-            average = average + n
-        average = g.normalize(average)
+        average = g.normalize(fold(spec))
         shader = self.pbr(spec, diff, frame) if opts["mode"] == "pbr" else self.classic(spec, diff, frame, average)
         g.output("Shader", shader)
         g.output("Normal", average)

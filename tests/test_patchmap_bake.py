@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from bumpkit.addon import cli, patchmap_command
+from bumpkit.addon.pipelines import patchmap as patchmap_pipeline
 from bumpkit.addon.core import diamond_square as ds
 from bumpkit.addon.core import normals
 from bumpkit.addon.core import patchmap as pm
@@ -267,9 +268,9 @@ def test_write_all_renames_only_complete_sets(tmp_path):
             raise OSError("disk full (simulated)")
 
     with pytest.raises(OSError, match="disk full"):
-        patchmap_command.write_all([first, second], fail_second)
+        patchmap_pipeline.write_all([first, second], fail_second)
     assert files_in(tmp_path) == ["a.exr"] and first.read_bytes() == b"old a"
-    patchmap_command.write_all([first, second], lambda index, tmp: tmp.write_bytes(b"new %d" % index))
+    patchmap_pipeline.write_all([first, second], lambda index, tmp: tmp.write_bytes(b"new %d" % index))
     assert files_in(tmp_path) == ["a.exr", "b.exr"]
     assert (first.read_bytes(), second.read_bytes()) == (b"new 0", b"new 1")
     mask = os.umask(0)
@@ -290,9 +291,9 @@ def test_half_refuses_heights_beyond_float16_and_writes_nothing(tmp_path):
     heights = read_exr(out)[0]["Y"]
     assert heights.dtype == np.float32 and np.abs(heights).max() > 65520
     # the limit is where float16 rounds to infinity: 65519 still rounds to 65504
-    patchmap_command.check_half_range(np.array([[0, -65519]], np.float32))
+    patchmap_pipeline.check_half_range(np.array([[0, -65519]], np.float32))
     with pytest.raises(ValueError, match=r"^--half: the heights reach 6.552e\+04, beyond 65504"):
-        patchmap_command.check_half_range(np.array([[0, -65520]], np.float32))
+        patchmap_pipeline.check_half_range(np.array([[0, -65520]], np.float32))
 
 
 def test_progress_on_stderr_only_for_long_bakes(tmp_path):

@@ -82,6 +82,10 @@ from pathlib import Path
 import numpy as np
 
 from . import intersect
+from .params import Param
+
+# the pattern groups' and scripts' one input besides UV and tangent (moving sine stripes)
+TIME = Param("Time", 0.0, -1e6, 1e6, unit="s", description="Animation time of moving sine stripes")
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "presets" / "patterns"
 KINDS = ("2d", "raytraced")

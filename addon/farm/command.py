@@ -257,6 +257,7 @@ def write_normals(args, normal_actions):
 def write_patchmap(args, patchmap_actions):
     from .. import patchmap_command
     from ..core import patchmap as pm
+    from ..pipelines.patchmap import level_path
 
     jb.check_file_name(args.out, "--out")
     if args.normals:
@@ -267,7 +268,7 @@ def write_patchmap(args, patchmap_actions):
     parts = args.parts or pm.parts_for(layout, PART_TEXELS)
     pm.split(layout, parts)
     default_out, values, folder = output_folder(args)
-    outputs = [args.out, *(patchmap_command.level_path(args.out, n).name for n in layout.levels if n != layout.size)]
+    outputs = [args.out, *(level_path(args.out, n).name for n in layout.levels if n != layout.size)]
     outputs += [args.normals] if args.normals else []
     check_outputs(folder, outputs, args.overwrite)
     options = option_argv(patchmap_actions, args)

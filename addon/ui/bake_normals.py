@@ -11,7 +11,8 @@ existing file is replaced only with Overwrite ticked (off by default, as in the 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
 
-from .. import compat, normals_command
+from .. import compat
+from ..pipelines import normals as normals_pipeline
 from ..core import normals
 from ..images import blend_path, first_channel
 from ..tags import tag
@@ -72,7 +73,7 @@ class BUMPKIT_OT_bake_normals(bpy.types.Operator):
                     raise ValueError(f"Height Image={self.image_name!r}: no such image")
                 heights = first_channel(image, param="Height Image")
             elif self.source_path:
-                heights = normals_command.read_height(blend_path(self.source_path, "Height File"))
+                heights = normals_pipeline.read_height(blend_path(self.source_path, "Height File"))
             else:
                 raise ValueError("Height Image='' and Height File='': choose the height to bake from")
         except ValueError as error:
@@ -80,7 +81,7 @@ class BUMPKIT_OT_bake_normals(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             with progress_bar(context.window_manager) as progress:
-                normals_command.bake(heights, out, scheme=self.scheme, strength=self.strength, wrap=self.wrap,
+                normals_pipeline.bake(heights, out, scheme=self.scheme, strength=self.strength, wrap=self.wrap,
                                      encoding="unsigned" if self.unsigned else "signed", overwrite=self.overwrite,
                                      progress=lambda fraction, stage: progress(LOADED_SHARE * fraction, stage))
                 result = tag(load_float_image(out), "normals")

@@ -15,7 +15,8 @@ from contextlib import contextmanager
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from .. import compat, patchmap_command
+from .. import compat
+from ..pipelines import patchmap as patchmap_pipeline
 from ..core import diamond_square as ds
 from ..core import patchmap as pm
 from ..images import blend_path
@@ -110,7 +111,7 @@ class BUMPKIT_OT_bake_patchmap(bpy.types.Operator):
             out = blend_path(self.filepath, "Output")
             if not out:
                 raise ValueError("Output='': choose the EXR file to write")
-            plan = patchmap_command.plan(
+            plan = patchmap_pipeline.plan(
                 out=out, size=int(self.size), count=(self.columns, self.rows), seed=self.seed,
                 roughness=None if self.amplitudes.strip() else self.roughness,
                 amplitudes=self.amplitudes.strip() or None, border=self.border,
@@ -121,7 +122,7 @@ class BUMPKIT_OT_bake_patchmap(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             with progress_bar(context.window_manager) as progress:
-                result = patchmap_command.execute(plan, progress=progress)
+                result = patchmap_pipeline.execute(plan, progress=progress)
                 image = tag(load_float_image(plan.out), "patchmap")
         except (OSError, RuntimeError, ValueError, MemoryError) as error:
             self.report({"ERROR"}, f"Bake DSPatchmap failed: {sidebar_message(error)}")
