@@ -71,7 +71,7 @@ def _sps_options(names):
 
 
 def _sps_settings(values, preset):
-    """The SPS group options (``node_groups/sps.py`` DEFAULTS keys) of the sidebar values."""
+    """The SPS group options (``node_groups/sps`` DEFAULTS keys) of the sidebar values."""
     options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL"),
                "mask": values.get("Steering", "none"), "combine": values.get("Combine", "scaled"),
                **SHADING_OPTIONS[values.get("Shading", "PBR")]}

@@ -182,41 +182,44 @@ def _ray(g, p, ref, uv0):
     return lambda h: g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
 
 
-def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
-              clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-              interpolation="Linear", spare_stages="freeze"):
-    """Fill ``tree`` with the tracer for these options (see the module docstring)."""
-    normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
-    core.check_spare_stages(spare_stages)
-    source = _height_source(check_height_source(height), interpolation, clamp_uv)
-    _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
-    g = Graph(tree)
-    uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
-    t, b, n, view = _tangent_frame(g, uv_map)
-    e = _to_tangent(g, view, t, b, n)
+class _Reads:
+    """How the tracer reads heights along its ray: ``sample(uv)`` and ``at(h)`` (the UV where the
+    ray is at height h) in the tracer's graph, or in a step group's with :meth:`in_step`."""
 
-    tile = None
-    if depth_units == "SCENE":  # world length of one UV unit = tile size × object stretch along T, B
-        def stretch(axis):
-            node = g.node("ShaderNodeVectorTransform", {"Vector": axis}, vector_type="VECTOR",
-                          convert_from="WORLD", convert_to="OBJECT")
-            return g.length(g.out(node))
+    def __init__(self, g, source, clamp_uv, p, ref, uv0):
+        self.source, self.clamp_uv = source, clamp_uv
+        self.options = {"height": source.name, "clamp_uv": bool(clamp_uv)}  # what a step group's reads depend on
+        self.ray = {"p": p, "ref": ref, "uv0": uv0}
+        self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
 
-        tile = (g.input(core.TILE_U.name) / stretch(t), g.input(core.TILE_V.name) / stretch(b))
-    p = _parallax(g, e, depth, tile)
-    if lod:
-        camera = g.node("ShaderNodeCameraData", label="Camera")
-        fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(core.LOD_START.name),
-                      g.max(g.input(core.LOD_LENGTH.name), 1e-6), clamp=True)
-        p = g.scale(p, 1.0 - fade)
+    def in_step(self, sg, shared):
+        return _sampler(sg, self.source, self.clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
 
-    sample, at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
-    reads = {"height": source.name, "clamp_uv": bool(clamp_uv)}  # what a step group's reads depend on
-    ray = {"p": p, "ref": ref, "uv0": uv0}
 
-    def step_readers(sg, shared):
-        return _sampler(sg, source, clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
+def _scene_tile(g, t, b):
+    """World length of one UV unit along T and B: tile size × the object's stretch along each."""
+    def stretch(axis):
+        node = g.node("ShaderNodeVectorTransform", {"Vector": axis}, vector_type="VECTOR",
+                      convert_from="WORLD", convert_to="OBJECT")
+        return g.length(g.out(node))
 
+    return g.input(core.TILE_U.name) / stretch(t), g.input(core.TILE_V.name) / stretch(b)
+
+
+def _lod_fade(g, p):
+    """``p`` faded to 0 over LOD Length from LOD Start (camera depth): plain UVs far away."""
+    camera = g.node("ShaderNodeCameraData", label="Camera")
+    fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(core.LOD_START.name),
+                  g.max(g.input(core.LOD_LENGTH.name), 1e-6), clamp=True)
+    return g.scale(p, 1.0 - fade)
+
+
+def _linear_search(g, reads, e, max_steps, spare_stages):
+    """The linear search: ``max_steps`` stages from h = 1 down by Δ while above the surface.
+
+    Returns the bracket's lower end b, f(b), the bracket width w and the UV at b (``None``
+    when the stages do not carry it).
+    """
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
     min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
@@ -226,11 +229,11 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
-    f = h - sample(at(h))
+    f = h - reads.sample(reads.at(h))
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
-        sample, at = step_readers(sg, shared)
+        sample, at = reads.in_step(sg, shared)
         h, f = state["h"], state["f"]
         go = sg.greater(f, 0.0)
         if spare_stages == "halve":
@@ -246,109 +249,147 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
         return {"h": h, "f": h - sample(uv), "uv": uv}
 
     halve = spare_stages == "halve"
-    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads}, stage,
+    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads.options}, stage,
                         state={"h": h, "f": f, **({"w": w} if halve else {})},
-                        shared={**ray, **({} if halve else {"minus_delta": minus_delta})})
-    hit_b, f_b, w, uv = searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
+                        shared={**reads.ray, **({} if halve else {"minus_delta": minus_delta})})
+    return searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
 
+
+def _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv):
+    """The hit inside the bracket [b, min(b + w, 1)] and its UV, by ``refinement``."""
     if refinement == "none":
-        hit, uv_hit = hit_b, (uv if uv is not None else at(hit_b))
-    elif refinement == "binary":
+        return hit_b, (uv if uv is not None else reads.at(hit_b))
+    if refinement == "binary":
         a = g.min(hit_b + w, 1.0)
         c, w = (a + hit_b) * 0.5, (a - hit_b) * 0.5
 
         def halving(sg, state, shared):
-            sample, at = step_readers(sg, shared)
+            sample, at = reads.in_step(sg, shared)
             c, w = state["c"], state["w"] * 0.5
             above = sg.greater(c - sample(at(c)), 0.0)
             return {"c": c + w * sg.math("MULTIPLY_ADD", above, -2.0, 1.0), "w": w}
 
-        hit = g.repeat(refine_steps, f"{GROUP_NAME} Halving", reads, halving, state={"c": c, "w": w}, shared=ray)["c"]
-        uv_hit = at(hit)
-    else:
-        a = g.min(hit_b + w, 1.0)
-        f_a = a - sample(at(a))
+        hit = g.repeat(refine_steps, f"{GROUP_NAME} Halving", reads.options, halving, state={"c": c, "w": w},
+                       shared=reads.ray)["c"]
+        return hit, reads.at(hit)
+    a = g.min(hit_b + w, 1.0)
+    f_a = a - reads.sample(reads.at(a))
 
-        def secant(sg, state, shared):
-            sample, at = step_readers(sg, shared)
-            a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
-            tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-            m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
-            f_m = m - sample(at(m))
-            above = sg.greater(f_m, 0.0)
-            below = 1.0 - above
+    def secant(sg, state, shared):
+        sample, at = reads.in_step(sg, shared)
+        a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
+        tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
+        m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
+        f_m = m - sample(at(m))
+        above = sg.greater(f_m, 0.0)
+        below = 1.0 - above
 
-            def pick(x_above, x_below):
-                return select(sg, above, x_above, x_below, not_flag=below)
+        def pick(x_above, x_below):
+            return select(sg, above, x_above, x_below, not_flag=below)
 
-            return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
+        return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
 
-        refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads, secant,
-                           state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=ray)
-        a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
-        tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-        hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
-        uv_hit = at(hit)
+    refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads.options, secant,
+                       state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=reads.ray)
+    a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
+    tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)  # POM: interpolate f
+    hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
+    return hit, reads.at(hit)
 
+
+def _silhouette_alpha(g, uv_hit):
+    """0 where the traced UV left the 0..1 tile, else 1."""
+    off = g.vmath("ABSOLUTE", uv_hit - (0.5, 0.5, 0.5))
+    ox, oy, _ = g.separate(off)
+    return 1.0 - g.greater(g.max(ox, oy), 0.5)
+
+
+def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps):
+    """The shadow factor towards Light Direction: the worst weighted penetration of the light
+    ray into the relief over ``shadow_steps`` samples from the hit (core.shadow_weights)."""
+    t, b, n = frame
+    source, clamp_uv = reads.source, reads.clamp_uv
+    light = _to_tangent(g, g.input("Light Direction"), t, b, n)
+    unit = g.normalize(light)
+    q = _parallax(g, unit, depth, tile)
+    rise = 1.0 - hit
+    sharp = g.input(core.SHARPNESS.name)
+
+    def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
+        up = v["rise"] * v["fraction"]
+        return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
+
+    def deeper(sg, v):
+        return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
+
+    def march(sg, along):  # samples differ only in constants: one group called per sample
+        worst = None
+        for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
+            constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
+            if worst is None:
+                worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
+            else:
+                worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads.options, deeper,
+                                {"worst": worst, **along, **constants})["worst"]
+        return {"worst": worst}
+
+    along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
+    worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads.options}, march, along)["worst"]
+    lit = g.greater(unit.z, 0.0)
+    return (1.0 - g.clamp(worst)) * lit
+
+
+def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme):
+    """The world normal of the height field at the hit (mirror of ``core.hit_normal``)."""
+    from .normals import normal_from_height
+
+    t, b, n = frame
+    texel, read = (g.input(core.TEXEL_U.name), g.input(core.TEXEL_V.name)), reads.sample
+    strength = depth
+    if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
+        strength = depth / tile[0]
+        texel = (texel[0], texel[1] * (tile[1] / tile[0]))
+        squeeze = g.combine(1.0, tile[0] / tile[1], 0.0)
+
+        def read(q):
+            return reads.sample(g.vmath("MULTIPLY_ADD", q - uv_hit, squeeze, uv_hit))
+
+    local = normal_from_height(g, read, uv_hit, scheme=normal_scheme, texel=texel, strength=strength)
+    lx, ly, lz = g.separate(local)
+    return g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
+
+
+def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
+          clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
+          interpolation="Linear", spare_stages="freeze"):
+    """Fill ``tree`` with the tracer for these options (see the module docstring)."""
+    normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
+    core.check_spare_stages(spare_stages)
+    source = _height_source(check_height_source(height), interpolation, clamp_uv)
+    _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
+    g = Graph(tree)
+    uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
+
+    # the view ray in tangent space and its parallax p (UV per unit of height)
+    t, b, n, view = _tangent_frame(g, uv_map)
+    e = _to_tangent(g, view, t, b, n)
+    tile = _scene_tile(g, t, b) if depth_units == "SCENE" else None
+    p = _parallax(g, e, depth, tile)
+    if lod:
+        p = _lod_fade(g, p)
+    reads = _Reads(g, source, clamp_uv, p, ref, uv0)
+
+    # search, refine, then what the hit shows
+    hit_b, f_b, w, uv = _linear_search(g, reads, e, max_steps, spare_stages)
+    hit, uv_hit = _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv)
     g.output("UV", uv_hit)
     g.output("Height", hit)
     g.output("Depth", (ref - hit) * depth)
-    if clamp_uv:
-        off = g.vmath("ABSOLUTE", uv_hit - (0.5, 0.5, 0.5))
-        ox, oy, _ = g.separate(off)
-        g.output("Alpha", 1.0 - g.greater(g.max(ox, oy), 0.5))
-    else:
-        g.output("Alpha", 1.0)
-
-    if shadow_steps:
-        light = _to_tangent(g, g.input("Light Direction"), t, b, n)
-        unit = g.normalize(light)
-        q = _parallax(g, unit, depth, tile)
-        rise = 1.0 - hit
-        sharp = g.input(core.SHARPNESS.name)
-
-        def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
-            up = v["rise"] * v["fraction"]
-            return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
-
-        def deeper(sg, v):
-            return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
-
-        def march(sg, along):  # samples differ only in constants: one group called per sample
-            worst = None
-            for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
-                constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
-                if worst is None:
-                    worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
-                else:
-                    worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads, deeper,
-                                    {"worst": worst, **along, **constants})["worst"]
-            return {"worst": worst}
-
-        along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
-        worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads}, march, along)["worst"]
-        lit = g.greater(unit.z, 0.0)
-        g.output("Shadow", (1.0 - g.clamp(worst)) * lit)
-    else:
-        g.output("Shadow", 1.0)
-
+    g.output("Alpha", _silhouette_alpha(g, uv_hit) if clamp_uv else 1.0)
+    frame = (t, b, n)
+    g.output("Shadow", _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps) if shadow_steps else 1.0)
     if normal_scheme is not None:
-        from .normals import normal_from_height
-
-        texel, read = (g.input(core.TEXEL_U.name), g.input(core.TEXEL_V.name)), sample
-        strength = depth
-        if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
-            strength = depth / tile[0]
-            texel = (texel[0], texel[1] * (tile[1] / tile[0]))
-            squeeze = g.combine(1.0, tile[0] / tile[1], 0.0)
-
-            def read(q):
-                return sample(g.vmath("MULTIPLY_ADD", q - uv_hit, squeeze, uv_hit))
-
-        local = normal_from_height(g, read, uv_hit, scheme=normal_scheme, texel=texel, strength=strength)
-        lx, ly, lz = g.separate(local)
-        world = g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
-        g.output("Normal", world)
+        g.output("Normal", _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme))
     return tree
 
 

@@ -32,8 +32,10 @@ def test_a_new_version_rebuilds_the_saved_group(asset, monkeypatch):
     assert (signature["technique"], signature["version"]) == (module.TECHNIQUE.key, module.TECHNIQUE.version)
     assert asset.build() == group  # unchanged: reused
     pointer, name = group.as_pointer(), group.name
-    monkeypatch.setattr(module, "TECHNIQUE", replace(module.TECHNIQUE, version=module.TECHNIQUE.version + 1))
+    builder = importlib.import_module(module.ensure.__module__)  # where ensure() reads TECHNIQUE
+    newer = replace(module.TECHNIQUE, version=module.TECHNIQUE.version + 1)
+    monkeypatch.setattr(builder, "TECHNIQUE", newer)
     rebuilt = asset.build()
     assert rebuilt.as_pointer() != pointer and rebuilt.name == name
-    assert json.loads(rebuilt["bumpkit_options"])["version"] == module.TECHNIQUE.version
+    assert json.loads(rebuilt["bumpkit_options"])["version"] == newer.version
     assert sum(g.name.startswith(rebuilt.name + ".") for g in bpy.data.node_groups) == 0

@@ -1,132 +1,18 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""SubPixelSurface (SPS) node group: brushed metal and micro-particle paint (thesis §4.5).
-
-Per shading point, Listing 8's 3 × 3 height patch is hashed from the UV, its normals come
-from Listing 6's 4-neighbour scheme, Formula 4.3 turns them by the brush angle, and the
-material combines all N normals:
-
-- ``mode="pbr"`` (default): an energy-bounded mixture, weights 1/N, of one Diffuse and one
-  GGX Glossy BSDF per normal (the thesis' "scaled" combination as closures);
-- ``mode="classic"``: the thesis' explicit ambient + Lambert + Phong per normal, with a
-  light-direction input, combined scaled, saturated or max (§4.5.4), through Emission;
-  optionally with SPS environment mapping (Listing 10): one lookup with the averaged
-  normal, or one per normal.
-
-The hashed strokes follow the brush direction everywhere (a stream function of the direction
-field, see :func:`bumpkit.addon.core.sps.brush_frame`): LINEAR strokes curve as the direction
-turns, RADIAL ones are circles at Angle 0, spirals otherwise (with a seam on the ray from the
-centre towards −U) and rays at 90°.
-The numbers are those of :mod:`bumpkit.addon.core.sps` (same float32 operations, same order).
-Only the nodes the options need are built (the hash and the per-sample normal are two small
-shared sub-groups, so large N stays quick to build). A mesh without UVs is refused by
-:func:`apply_material` with a message naming the object. Used anyway, the group still shades:
-the UV is then 0 (one constant patch), and where the Tangent node yields no tangent
-(length < 0.5) the anisotropy blend is 0, i.e. the plain shading normal; never black.
-The bitangent follows the UV map's tangent sign, so mirrored UV islands keep the brush
-direction of their UVs (the OSL script takes the sign as its TangentSign input).
-"""
+"""The SPS node group itself: its interface and :class:`_Builder`, one method per idea of the thesis."""
 
 import math
 
 import bpy
 
-from ..addon import compat
-from ..addon.core import sps as core
-from .graph import Graph, Technique, add_param, add_socket, ensure_group
-from .idioms import bitangent_sign, fold, select
+from ...addon.core import sps as core
+from ..graph import Graph, Technique, add_param, add_socket
+from ..idioms import bitangent_sign, fold, select
+from .options import PARAMS, VECTOR_DEFAULTS, check_options, used_params
+from .subgroups import hash_group, normal_group
 
 GROUP_NAME = "Bumpkit SPS"
-
-PARAMS = core.PARAMS  # every public parameter: unit, default, range
 TECHNIQUE = Technique("sps", GROUP_NAME, version=1, parameters=tuple(PARAMS.values()))
-DEFAULT_LIGHT = (0.0, 0.0, 1.0)
-DEFAULT_DIRECTION = (1.0, 0.0, 0.0)
-DEFAULT_CENTRE = (0.5, 0.5, 0.0)
-
-MODES = ("pbr", "classic")
-DIFFUSE_PATCHES = ("shared", "separate", "plain")
-MASKS = ("none", "sine", "input")
-ENVIRONMENTS = ("none", "average", "per_normal")
-COMBINES = ("scaled", "saturated", "max")
-MAX_NODE_SAMPLES = 24
-
-DEFAULTS = {"samples": 9, "mode": "pbr", "direction": "GLOBAL", "diffuse": "shared", "mask": "none",
-            "environment": "none", "combine": "scaled", "sample_outputs": False, "uv_map": "",
-            "environment_image": ""}
-
-PRESETS = {
-    "brushed": {},
-    # micro-particle paint: random directions per cell instead of a brush, short strokes
-    "particles": {"direction": "RANDOM"},
-}
-PRESET_VALUES = {"brushed": {}, "particles": {"Stretch": 1.0, "Repeat": 400.0, "Strength": 2.0,
-                                               "Metallic": 0.6, "Roughness": 0.15}}
-
-
-def _choice(name, value, allowed):
-    if value not in allowed:
-        raise ValueError(f"{name}={value!r}: allowed are {', '.join(map(str, allowed))}")
-    return value
-
-
-def check_options(options=None, **overrides):
-    """Complete and check the options; returns a new dict (raises ValueError naming the option)."""
-    opts = dict(DEFAULTS)
-    opts.update(options or {})
-    opts.update(overrides)
-    unknown = set(opts) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"option {sorted(unknown)[0]!r}: allowed are {', '.join(sorted(DEFAULTS))}")
-    samples = opts["samples"]
-    if (not isinstance(samples, int) or isinstance(samples, bool) or samples < 3 or samples % 3
-            or samples > MAX_NODE_SAMPLES):
-        raise ValueError(f"samples={samples!r}: allowed are 3, 6, … {MAX_NODE_SAMPLES} (multiples of 3)")
-    _choice("mode", opts["mode"], MODES)
-    _choice("direction", opts["direction"], core.DIRECTION_MODES)
-    _choice("diffuse", opts["diffuse"], DIFFUSE_PATCHES)
-    _choice("mask", opts["mask"], MASKS)
-    _choice("environment", opts["environment"], ENVIRONMENTS)
-    _choice("combine", opts["combine"], COMBINES)
-    if opts["environment"] != "none":
-        if opts["mode"] != "classic":
-            raise ValueError(f"environment={opts['environment']!r}: needs mode='classic' "
-                             "(in 'pbr' mode the glossy closures already reflect the world)")
-        if opts["environment_image"] not in bpy.data.images:
-            raise ValueError(f"environment_image={opts['environment_image']!r}: not an image of this file")
-    return opts
-
-
-def used_params(opts):
-    """Names of the group inputs the options need, in interface order."""
-    names = ["Repeat", "Stretch", "Strength"]
-    if opts["diffuse"] != "plain":
-        names.append("Diffuse Ratio")
-    names.append("Anisotropy")
-    direction = opts["direction"]
-    if direction in ("GLOBAL", "LINEAR", "RADIAL"):
-        names.append("Angle")
-    if direction == "LINEAR":
-        names.append("Twist")
-    if direction in ("LINEAR", "RADIAL"):
-        names.append("Centre")
-    if direction == "INPUT":
-        names.append("Direction")
-    if opts["mask"] == "input":
-        names.append("Mask")
-    if opts["mask"] == "sine":
-        names += ["Sine Frequency", "Sine Amplitude", "Sine Width", "Sine Speed", "Time"]
-    names.append("Color")
-    if opts["mode"] == "pbr":
-        names += ["Roughness", "Metallic", "Specular"]
-    else:
-        names += ["Light Direction", "Ambient", "Phong Intensity", "Shininess"]
-        if opts["environment"] != "none":
-            names.append("Environment Factor")
-    return names
-
-
-VECTOR_DEFAULTS = {"Color": (0.8, 0.8, 0.8, 1.0), "Light Direction": DEFAULT_LIGHT,
-                   "Direction": DEFAULT_DIRECTION, "Centre": DEFAULT_CENTRE}
 
 
 def _interface(tree, opts):
@@ -404,82 +290,6 @@ class _Builder:
             g.output("Anisotropy Mask", blend)
 
 
-HASH_GROUP = "Bumpkit SPS Hash"
-NORMAL_GROUP = "Bumpkit SPS Normal"
-SUBGROUP_VERSION = 2
-
-
-def _permute(g, x):
-    """((34 x + 1) x) mod 289 (core.permute)."""
-    return g.math("FLOORED_MODULO", (x * 34.0 + 1.0) * x, core.HASH_PRIME)
-
-
-def _cube_round(g, x):
-    """x³ mod 1019 (core.cube_round)."""
-    return g.math("FLOORED_MODULO", g.math("FLOORED_MODULO", x * x, core.COPY_PRIME) * x, core.COPY_PRIME)
-
-
-def _reduce_copy(g, x):
-    """x mod 1019, twice (core.reduce_copy)."""
-    return g.math("FLOORED_MODULO", g.math("FLOORED_MODULO", x, core.COPY_PRIME), core.COPY_PRIME)
-
-
-def _build_hash(tree, copy):
-    """core.rnd + Listing 8's bias: cell = floor(seed · c); r = hash(cell, salt) for copy 0,
-    else the copies' cube rounds from Key = core.copy_key(copy, salt)."""
-    keys = ("Key",) if copy else ("Salt",)
-    for name in ("Seed X", "Seed Y", "Multiplier", "Half") + keys:
-        add_socket(tree, name, "INPUT", "NodeSocketFloat")
-    add_socket(tree, "Value", "OUTPUT", "NodeSocketFloat")
-    add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat")
-    g = Graph(tree)
-    c = g.input("Multiplier")
-    ix, iy = g.floor(g.input("Seed X") * c), g.floor(g.input("Seed Y") * c)
-    if copy:
-        h = _cube_round(g, _cube_round(g, g.input("Key") + _reduce_copy(g, ix)) + _reduce_copy(g, iy))
-        r = h * float(core.COPY_SCALE)
-    else:
-        a = _permute(g, g.math("FLOORED_MODULO", ix, core.HASH_PRIME))
-        b = _permute(g, a + g.math("FLOORED_MODULO", iy, core.HASH_PRIME))
-        r = _permute(g, b + g.input("Salt")) * float(core.HASH_SCALE)
-    g.output("Value", r)
-    g.output("Height", r * g.input("Half") + 0.5)
-
-
-def _build_normal(tree):
-    """core.four_neighbour_normal → rotate_z (Formula 4.3) → blend_normals → to_world."""
-    for name in ("Height", "Right", "Left", "Up", "Down", "Strength", "Cos", "Sin", "Blend"):
-        add_socket(tree, name, "INPUT", "NodeSocketFloat")
-    for name in ("Tangent", "Bitangent", "Normal"):
-        add_socket(tree, name, "INPUT", "NodeSocketVector")
-    add_socket(tree, "Normal", "OUTPUT", "NodeSocketVector")
-    g = Graph(tree)
-    centre, strength = g.input("Height"), g.input("Strength")
-    dr, dl, da, db = ((g.input(k) - centre) * strength for k in ("Right", "Left", "Up", "Down"))
-    ir, il, ia, ib = (g.math("INVERSE_SQRT", d * d + 1.0) for d in (dr, dl, da, db))
-    sx, sy = ia + ib, ir + il
-    unit = g.normalize(g.combine(sx * (dl * il - dr * ir), sy * (db * ib - da * ia), sy * sx))
-    x, y, z = unit.x, unit.y, unit.z
-    c, s, blend = g.input("Cos"), g.input("Sin"), g.input("Blend")
-    rx, ry = x * c - y * s, x * s + y * c
-    local = g.normalize(g.combine(rx * blend, ry * blend, (z - 1.0) * blend + 1.0))
-    world = (g.scale(g.input("Tangent"), local.x) + g.scale(g.input("Bitangent"), local.y)
-             + g.scale(g.input("Normal"), local.z))
-    g.output("Normal", g.normalize(world))
-
-
-def hash_group(copy=False):
-    """The shared hash sub-group (for patch copies 1, 2, … when ``copy``)."""
-    name = HASH_GROUP + (" Copy" if copy else "")
-    return ensure_group(name, {"version": SUBGROUP_VERSION, "copy": bool(copy)},
-                        lambda tree: _build_hash(tree, copy))
-
-
-def normal_group():
-    """The shared per-sample normal sub-group."""
-    return ensure_group(NORMAL_GROUP, {"version": SUBGROUP_VERSION}, _build_normal)
-
-
 def build(tree, options):
     """Fill the empty node group ``tree`` for ``options`` (checked by :func:`check_options`)."""
     _Builder(tree, check_options(options)).build()
@@ -502,68 +312,3 @@ def node(tree, group, **inputs):
                              f"({', '.join(s.name for s in group_node.inputs)})")
         group_node.inputs[key].default_value = value
     return group_node
-
-
-def check_object(obj, uv_map=""):
-    """Refuse an object without the UV map SPS needs (its tangent defines the brush frame)."""
-    data = getattr(obj, "data", None)
-    layers = getattr(data, "uv_layers", None)
-    if layers is None or len(layers) == 0:
-        raise ValueError(f"object {obj.name!r}: has no UV map; SPS needs UVs for its brush "
-                         "direction (without them the group shades with the plain normal)")
-    if uv_map and uv_map not in layers:
-        raise ValueError(f"uv_map={uv_map!r}: object {obj.name!r} has only {', '.join(l.name for l in layers)}")
-
-
-def build_material(material, options=None, *, preset="brushed", values=None, group_name=None, **overrides):
-    """Fill ``material``'s node tree with the SPS group as its surface; returns the group node.
-
-    ``preset``: ``brushed`` or ``particles`` (micro-particle paint: random directions per
-    cell). ``values`` sets group inputs by name. With ``mask='sine'`` the Time input is driven
-    by ``frame / fps``, so the mask moves with the frame (Listing 11).
-    """
-    _choice("preset", preset, tuple(PRESETS))
-    merged = dict(PRESETS[preset])
-    merged.update(options or {})
-    merged.update(overrides)
-    opts = check_options(merged)
-    inputs = {**PRESET_VALUES[preset], **(values or {})}
-    for key, value in inputs.items():
-        if key in PARAMS and not hasattr(value, "__len__"):
-            PARAMS[key].check(value)
-    group = ensure(opts, name=group_name or f"{GROUP_NAME} {material.name}")
-    tree = material.node_tree
-    tree.nodes.clear()
-    output = tree.nodes.new("ShaderNodeOutputMaterial")
-    sps_node = node(tree, group, **inputs)
-    sps_node.location = (-250.0, 0.0)
-    tree.links.new(sps_node.outputs["Shader"], output.inputs["Surface"])
-    if opts["mask"] == "sine":
-        curve = sps_node.inputs["Time"].driver_add("default_value")
-        fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
-        curve.driver.expression = f"frame / {fps!r}"
-    return sps_node
-
-
-def apply_material(obj, options=None, *, name="SPS", preset="brushed", values=None, **overrides):
-    """A new material ``name`` on ``obj`` whose surface is the SPS group; returns (material, group node).
-
-    See :func:`build_material` for ``preset`` and ``values``; ``obj`` must have the UV map.
-    """
-    merged = {**(options or {}), **overrides}
-    check_object(obj, check_options({**PRESETS.get(preset, {}), **merged})["uv_map"])
-    material = compat.new_material(name)
-    node = build_material(material, merged, preset=preset, values=values, group_name=f"{GROUP_NAME} {name}")
-    obj.data.materials.clear()
-    obj.data.materials.append(material)
-    return material, node
-
-
-def drive_light_direction(node, light):
-    """Drive the group's Light Direction (classic mode) from a light object: the unit direction
-    towards it (see :func:`bumpkit.node_groups.lights.drive_light_direction`)."""
-    from .lights import drive_light_direction as drive
-
-    if "Light Direction" not in node.inputs:
-        raise ValueError(f"node {node.name!r}: has no Light Direction input (use mode='classic')")
-    drive(node.inputs["Light Direction"], light)
