@@ -24,7 +24,8 @@ def _values(values):
     """Checked keyword values (defaults filled in), in the keywords of ``brick_field``."""
     core.check_params(**values)
     full = {**core.DEFAULTS, **values}
-    kinds = {"seed": int, "equal_joints": bool}  # the socket types of PARAMS
+    kinds = {param.keyword: {"NodeSocketInt": int, "NodeSocketBool": bool}.get(param.socket_type, float)
+             for param in PARAMS}
     return {k: (tuple(float(c) for c in v) if isinstance(v, (tuple, list)) else kinds.get(k, float)(v))
             for k, v in full.items()}
 

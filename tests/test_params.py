@@ -38,7 +38,11 @@ def test_osl_metadata_states_the_declaration(script):
     for param in declared:
         assert param.osl in found, f"{script}: no parameter {param.osl} for {param.name}"
         default, limits = found[param.osl]
-        if not hasattr(param.default, "__len__") and param.socket_type not in ("NodeSocketVector", "NodeSocketColor"):
+        if hasattr(param.default, "__len__"):  # color(0.45, 0.16, 0.08), vector(1, 0, 0)
+            numbers = [float(x) for x in re.findall(r"[-+]?[\d.]+(?:e[-+]?\d+)?", default)]
+            numbers = numbers * len(param.default) if len(numbers) == 1 else numbers
+            assert numbers == pytest.approx(list(param.default), rel=1e-6), f"{script}: {param.osl} default"
+        else:
             assert float(default) == pytest.approx(float(param.default), rel=1e-6), f"{script}: {param.osl} default"
         for key in limits:
             assert limits[key] == getattr(param, key), f"{script}: {param.osl} {key}"

@@ -8,7 +8,7 @@ import bpy
 from ...addon.core import sps as core
 from ..graph import Graph, Technique, add_param, add_socket
 from ..idioms import bitangent_sign, fold, select
-from .options import PARAMS, VECTOR_DEFAULTS, check_options, used_params
+from .options import PARAMS, check_options, used_params
 from .subgroups import hash_group, normal_group
 
 GROUP_NAME = "Bumpkit SPS"
@@ -18,10 +18,10 @@ TECHNIQUE = Technique("sps", GROUP_NAME, version=1, parameters=tuple(PARAMS.valu
 def _interface(tree, opts):
     for name in used_params(opts):
         param = PARAMS[name]
-        if name in VECTOR_DEFAULTS:
+        if param.socket_type in ("NodeSocketVector", "NodeSocketColor"):  # no range on vector sockets
             unit = f" ({param.unit})" if param.unit else ""
-            add_socket(tree, name, "INPUT", param.socket_type, default=VECTOR_DEFAULTS[name],
-                       description=param.description + unit)
+            default = (*param.default, 1.0) if param.socket_type == "NodeSocketColor" else param.default
+            add_socket(tree, name, "INPUT", param.socket_type, default=default, description=param.description + unit)
         else:
             add_param(tree, param)
     add_socket(tree, "Shader", "OUTPUT", "NodeSocketShader")

@@ -5,9 +5,9 @@ uses (``bpy`` only to find an environment image in the open file)."""
 from ...addon.core import sps as core
 
 PARAMS = core.PARAMS  # every public parameter: unit, default, range
-DEFAULT_LIGHT = (0.0, 0.0, 1.0)
-DEFAULT_DIRECTION = (1.0, 0.0, 0.0)
-DEFAULT_CENTRE = (0.5, 0.5, 0.0)
+DEFAULT_LIGHT = PARAMS["Light Direction"].default
+DEFAULT_DIRECTION = PARAMS["Direction"].default
+DEFAULT_CENTRE = PARAMS["Centre"].default
 
 MODES = ("pbr", "classic")
 DIFFUSE_PATCHES = ("shared", "separate", "plain")
@@ -91,7 +91,3 @@ def used_params(opts):
         if opts["environment"] != "none":
             names.append("Environment Factor")
     return names
-
-
-VECTOR_DEFAULTS = {"Color": (0.8, 0.8, 0.8, 1.0), "Light Direction": DEFAULT_LIGHT,
-                   "Direction": DEFAULT_DIRECTION, "Centre": DEFAULT_CENTRE}
