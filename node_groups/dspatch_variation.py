@@ -4,7 +4,7 @@
 Patches of a baked DSPatchmap (an EXR of ``columns × rows`` patches of ``size²`` texels, see
 ``addon/core/patchmap.py``) vary existing heights or build new ones:
 
-- use case 1 (:func:`variation_group`, :func:`brick_variation_height`,
+- use case 1 (:func:`ensure`, :func:`brick_variation_height`,
   :func:`image_variation_height`): per brick (or per id of an id image) one patch, chosen by
   the hash of the id, read at the brick's local UV and added to the height scaled by an
   intensity mask (bricks rough, mortar flat by default, or any mask), clamped to 0..1 (the
@@ -20,7 +20,7 @@ import math
 
 from ..addon.core import dspatch as core
 from .brick import _values, ensure as brick_group
-from .graph import Graph, Technique, add_param, add_socket
+from .graph import Graph, Technique, add_param, add_socket, group_node
 
 # One version for the variation group and the height groups built around it.
 TECHNIQUE = Technique("dspatch", "Bumpkit DSPatch Variation", version=2, parameters=core.PARAMS)
@@ -71,7 +71,7 @@ def read_patch(g, image, layout, k, s, t):
     return g.image(image, g.combine(u, v, 0.0), interpolation="Linear", extension="EXTEND").x
 
 
-def build_variation(tree, image, layout):
+def build(tree, image, layout):
     """(Height, ID, Local UV, Mask, Intensity, Mortar Intensity, Patch Seed) → (Height, Patch)."""
     add_socket(tree, "Height", "INPUT", "NodeSocketFloat", default=1.0)
     add_socket(tree, "ID", "INPUT", "NodeSocketFloat", description="picks the patch (by its hash)")
@@ -95,11 +95,15 @@ def build_variation(tree, image, layout):
     return tree
 
 
-def variation_group(image, layout, *, name="Bumpkit DSPatch Variation"):
-    """The use-case-1 group for the patchmap ``image`` with ``layout``."""
+def ensure(image, layout, *, name=None):
+    """The use-case-1 group ``name`` (default "Bumpkit DSPatch Variation") for the patchmap
+    ``image`` with ``layout``."""
     layout = check_layout(layout)
     return TECHNIQUE.ensure({"image": image.name, "layout": list(layout)},
-                            lambda tree: build_variation(tree, image, layout), name)
+                            lambda tree: build(tree, image, layout), name)
+
+
+node = group_node  # a Group node of a variation group with its inputs (name → value) set
 
 
 def _set_defaults(tree, values):
@@ -117,7 +121,7 @@ def brick_variation_height(image, layout, *, intensity=INTENSITY.default, mortar
         param.check(value)
     checked = _values(brick_values)
     bricks = brick_group(f"{name} Brick", color=False, **checked)
-    variation = variation_group(image, layout, name=f"{name} Variation")
+    variation = ensure(image, layout, name=f"{name} Variation")
     settings = {INTENSITY.name: intensity, MORTAR_INTENSITY.name: mortar_intensity, PATCH_SEED.name: patch_seed}
 
     def build(tree):
@@ -153,7 +157,7 @@ def image_variation_height(height_image, image, layout, *, id_image=None, mask_i
     for param, value in ((INTENSITY, intensity), (MORTAR_INTENSITY, mortar_intensity), (PATCH_SEED, patch_seed)):
         param.check(value)
     repeat = check_repeat(repeat)
-    variation = variation_group(image, layout, name=f"{name} Variation")
+    variation = ensure(image, layout, name=f"{name} Variation")
 
     def build(tree):
         add_socket(tree, "UV", "INPUT", "NodeSocketVector")

@@ -337,14 +337,17 @@ class Technique:
 
 
 def group_node(tree, group, uv=None, **inputs):
-    """A Group node of ``group`` in material ``tree``; ``uv`` a socket for its "UV" input
-    (default: the UV of a Texture Coordinate node); ``inputs`` socket name → value to set."""
+    """A Group node of ``group`` in material ``tree``; ``uv`` a socket for its "UV" input, if it
+    has one (default: the UV of a Texture Coordinate node); ``inputs`` socket name → value to set."""
     node = tree.nodes.new("ShaderNodeGroup")
     node.node_tree = group
-    if uv is None:
-        uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
-    tree.links.new(uv, node.inputs["UV"])
+    if "UV" in node.inputs:
+        if uv is None:
+            uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
+        tree.links.new(uv, node.inputs["UV"])
     for key, value in inputs.items():
+        if key not in node.inputs:
+            raise ValueError(f"value {key!r}: not an input of this group ({', '.join(s.name for s in node.inputs)})")
         socket = node.inputs[key]
         socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
     return node

@@ -20,8 +20,7 @@ def test_technique_modules_state_the_protocol(name):
     technique = module.TECHNIQUE
     assert isinstance(technique, Technique) and technique.key and technique.group_name
     assert isinstance(technique.version, int) and technique.version >= 1
-    if name != ".dspatch_variation":  # its groups need a baked patchmap: tested in test_dspatch
-        assert all(callable(getattr(module, function)) for function in ("build", "ensure", "node"))
+    assert all(callable(getattr(module, function)) for function in ("build", "ensure", "node"))
 
 
 @pytest.mark.parametrize("asset", catalog.ASSETS, ids=lambda asset: asset.key)

@@ -6,7 +6,7 @@ import math
 import bpy
 
 from ...addon.core import sps as core
-from ..graph import Graph, Technique, add_param, add_socket
+from ..graph import Graph, Technique, add_param, add_socket, group_node
 from ..idioms import bitangent_sign, fold, select
 from .options import PARAMS, check_options, used_params
 from .subgroups import hash_group, normal_group
@@ -302,13 +302,4 @@ def ensure(options=None, *, name=None, **overrides):
     return TECHNIQUE.ensure(opts, lambda tree: build(tree, opts), name)
 
 
-def node(tree, group, **inputs):
-    """A Group node of SPS ``group`` in material ``tree`` with ``inputs`` (name → value) set."""
-    group_node = tree.nodes.new("ShaderNodeGroup")
-    group_node.node_tree = group
-    for key, value in inputs.items():
-        if key not in group_node.inputs:
-            raise ValueError(f"value {key!r}: not an input of this group "
-                             f"({', '.join(s.name for s in group_node.inputs)})")
-        group_node.inputs[key].default_value = value
-    return group_node
+node = group_node  # a Group node of an SPS group with its inputs (name → value) set
