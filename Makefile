@@ -81,9 +81,11 @@ package: setup wheels assets
 
 BENCHES := render dspatch normals pom brick sps patterns
 
-# The full benches (tens of minutes on 2 cores); `make bench BENCHES=pom` runs one.
+# The full benches (tens of minutes on 2 cores), then the README tables made from their reports;
+# `make bench BENCHES=pom` runs one.
 bench: setup
 	@for technique in $(BENCHES); do $(PY) -m bumpkit bench $$technique --out bench/$$technique.json || exit 1; done
+	$(PY) -m bumpkit docs
 
 clean:
 	rm -rf dist out wheels tests/failures .pytest_cache node_groups/assets

@@ -2,18 +2,24 @@
 """The brick artefact study (bench `brick`) on a tiny grid: the metrics see the thesis' artefact."""
 
 import numpy as np
+import pytest
 
 from bumpkit.addon.bench import brick as bench
 
 
 def test_study_rows_measure_the_hard_edge_artefact_and_soft_edges_remove_it():
     rows = list(bench.study((0.0, 2.0), (8, 32), (60.0,), resolution=(48, 48), cuts=256, nodes_steps=(8,),
-                            baked=None))
-    by = {(r["backend"], r["params"]["edge_softness_texels"], r["params"]["steps"]): r["metrics"] for r in rows}
+                            baked=None, nodes_refined=("secant",)))
+    by = {(r["backend"], r["params"]["edge_softness_texels"], r["params"]["steps"]): r["metrics"] for r in rows
+          if r["params"].get("refinement", "pom") == "pom"}
+    refined = {(r["backend"], r["params"]["refinement"], r["params"]["edge_softness_texels"], r["params"]["steps"]):
+               r["metrics"] for r in rows if r["backend"] != "truth"}
     assert {r["backend"] for r in rows} == {"truth", "numpy", "nodes"}
+    assert {key[1] for key in refined} == set(bench.REFINEMENTS)
     for metrics in by.values():
         assert metrics["nan_pixels"] == 0 and {bench.ERROR_METRIC, "wrong_pixels_pct"} <= set(metrics)
-    # the node tracer and the numpy tracer see the same brick: the same metrics
+    # the node tracer and the numpy tracer see the same brick: the same metrics, each refinement too
+    assert refined[("nodes", "secant", 0.0, 8)] == pytest.approx(refined[("numpy", "secant", 0.0, 8)], abs=0.5)
     for softness in (0.0, 2.0):
         nodes, numpy_ = by[("nodes", softness, 8)], by[("numpy", softness, 8)]
         assert abs(nodes["wrong_pixels_pct"] - numpy_["wrong_pixels_pct"]) < 0.5
@@ -21,6 +27,12 @@ def test_study_rows_measure_the_hard_edge_artefact_and_soft_edges_remove_it():
     hard, soft = by[("numpy", 0.0, 32)], by[("numpy", 2.0, 32)]
     assert hard["wrong_pixels_pct"] > 3 * soft["wrong_pixels_pct"] and hard["wrong_pixels_pct"] > 2.0
     assert by[("numpy", 2.0, 32)]["uv_error_texels_p95"] < by[("numpy", 2.0, 8)]["uv_error_texels_p95"]
+    # hard edges: the wrong labels are side walls, whatever the refinement; soft edges have none
+    for refinement in ("pom", "binary", "secant"):
+        hard = refined[("numpy", refinement, 0.0, 32)]
+        assert hard["side_wall_wrong_pct"] > 10 * hard["other_wrong_pct"] and hard["side_wall_wrong_pct"] > 2.0
+        assert hard["wrong_pixels_pct"] == pytest.approx(hard["side_wall_wrong_pct"] + hard["other_wrong_pct"])
+    assert refined[("numpy", "secant", 2.0, 32)]["side_wall_wrong_pct"] == 0.0
 
 
 def test_metrics_count_label_changes_and_nan():
@@ -32,4 +44,5 @@ def test_metrics_count_label_changes_and_nan():
     metrics = bench.metrics(shifted, uv, values)
     assert metrics["nan_pixels"] == 1
     assert np.isclose(metrics["wrong_pixels_pct"], 100 / 3)
+    assert metrics["side_wall_wrong_pct"] == 0.0 and np.isclose(metrics["other_wrong_pct"], 100 / 3)
     assert bench.labels(uv[:2], **values).tolist() == [0.0, -1.0]

@@ -5,7 +5,9 @@ a PNG plot of error against seconds (format: see the README, "Benchmarks").
 A technique is a module listed in ``TECHNIQUES`` with
 - ``ERROR_METRIC``: the metric plotted against seconds,
 - ``RESOLUTION``: (width, height) of its renders, or ``None``,
-- ``rows(quick)``: yields rows made with :func:`row`; ``quick`` must finish in ≤ 90 s.
+- ``rows(quick)``: yields rows made with :func:`row`; ``quick`` must finish in ≤ 90 s;
+- optionally ``PLOTS``: {file suffix: (metric, title, select(row) → bool)}, the plots drawn
+  instead of the one of ``ERROR_METRIC`` over every row.
 Times are medians of repeated runs in one process (:func:`timed`); compare them as ratios.
 """
 
@@ -99,8 +101,16 @@ def run(technique, out, *, quick=False, plot=True):
               "rows": list(module.rows(quick))}
     write_report(report, out)
     if plot:
-        plot_report(report, os.path.splitext(str(out))[0] + ".png")
+        plot_all(report, out)
     return report
+
+
+def plot_all(report, out):
+    """Draw the technique's plots next to ``out`` (the JSON report); returns their paths."""
+    base = os.path.splitext(str(out))[0]
+    plots = getattr(load(report["technique"]), "PLOTS", None) or {"": (report["error_metric"], None, None)}
+    return [plot_report(report, f"{base}{suffix}.png", metric=metric, title=title, select=select)
+            for suffix, (metric, title, select) in plots.items()]
 
 
 def write_report(report, out):
@@ -111,8 +121,9 @@ def write_report(report, out):
         tmp.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
 
 
-def plot_report(report, png):
-    """Error metric against seconds, log-log, one marker colour per backend and variant.
+def plot_report(report, png, *, metric=None, title=None, select=None):
+    """Error ``metric`` (default the report's) against seconds, log-log, one marker colour per
+    backend and variant, over the rows ``select(row)`` accepts (default all).
 
     Needs matplotlib (installed by ``make setup``); returns ``None`` without it.
     """
@@ -123,10 +134,10 @@ def plot_report(report, png):
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    metric = report["error_metric"]
+    metric = metric or report["error_metric"]
     series = {}
     for r in report["rows"]:
-        if metric in r["metrics"]:
+        if metric in r["metrics"] and (select is None or select(r)):
             series.setdefault((r["backend"], r["variant"]), []).append((r["seconds"], r["metrics"][metric]))
     figure, axes = plt.subplots(figsize=(7, 4.5), dpi=100)
     floor = 1e-9  # an exact zero cannot sit on a log axis
@@ -141,7 +152,8 @@ def plot_report(report, png):
     axes.set_xlabel("seconds (median)")
     axes.set_ylabel(metric)
     quick = " (quick)" if report["quick"] else ""
-    axes.set_title(f'{report["technique"]}{quick}: Blender {report["blender"]}, {report["machine"]}', fontsize=9)
+    heading = f'{report["technique"]}{quick}' + (f": {title}" if title else "")
+    axes.set_title(f'{heading}\nBlender {report["blender"]}, {report["machine"]}', fontsize=9)
     axes.grid(True, which="both", alpha=0.3)
     if series:
         axes.legend(fontsize=7)

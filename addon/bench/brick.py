@@ -3,13 +3,18 @@
 
 The thesis saw a white seam at brick edges and brick-coloured lines in the mortar and blamed
 the hard edge (height jumping from mortar to top within one texel). Here the same procedural
-brick is traced (POM, linear search + interpolation) and compared with its true displacement
-(a dense mesh displaced in numpy, rendered by Cycles), for an edge softness (the brick's
-bevel) of 0, 0.5, 1, 2 texels of the equivalent ``TEXELS``² image and 8-64 linear steps:
+brick is traced (linear search, then each refinement of ``REFINEMENTS``: none, pom, binary,
+secant) and compared with its true displacement (a dense mesh displaced in numpy, rendered by
+Cycles), for an edge softness (the brick's bevel) of 0, 0.5, 1, 2 texels of the equivalent
+``TEXELS``² image and 8-64 linear steps:
 
-- ``uv_error_texels_p95``: 95th percentile over covered pixels of |traced UV - true UV| in texels;
+- ``uv_error_texels_p95`` / ``_p99``: percentiles over covered pixels of |traced UV - true UV|
+  (largest axis) in texels;
 - ``wrong_pixels_pct``: share of pixels whose brick label (the brick id, or -1 on mortar)
-  differs from the ground truth's, in percent;
+  differs from the ground truth's, in percent, split into ``side_wall_wrong_pct`` (the truth
+  sees a brick's side wall there: its UV lies within one mesh cut of a label boundary, which
+  the tracer, reading a height field, cannot show) and ``other_wrong_pct`` (the rest: search
+  and refinement errors);
 - ``nan_pixels``.
 
 Backends: ``numpy`` (the reference tracer on the pixels' surface UVs; its seconds are the
@@ -35,6 +40,7 @@ DEPTH = 0.05  # UV units
 SIZE = 2.0  # plane size in scene units (one UV unit = SIZE)
 BRICK = dict(bricks_x=4, bricks_y=8, mortar=0.125, tilt=0.1, height_variance=0.1, seed=1)
 AZIMUTH = 30.0
+REFINEMENTS = {"none": 0, "pom": 0, "binary": 6, "secant": 3}  # refinement → refine steps
 _BAKE_DIR = None  # the baked heightmaps live here while the process runs
 
 
@@ -50,20 +56,48 @@ def labels(uv, **values):
     return np.where(field["mask"] == 1, field["id"], -1.0)
 
 
-def metrics(traced_uv, true_uv, values):
+WALL_JUMP = 0.25  # height change across a mesh cut or two that makes a side wall
+
+
+def side_walls(true_uv, values, wall):
+    """Where the truth's UVs (N, 2) see a brick's side wall (N,) bool: within ``wall`` UV units
+    of a label boundary, where the height changes by ``WALL_JUMP`` or more across ± ``wall``
+    (a hard edge; a bevel wider than that is a slope, not a wall)."""
+    from ..core.brick import brick_height
+
+    def shifted(offset):
+        return (true_uv + np.float32(offset)).astype(np.float32)
+
+    own = labels(true_uv, **values)
+    wall_here = np.zeros(len(true_uv), bool)
+    for axis in ((wall, 0.0), (0.0, wall)):
+        ahead, behind = shifted(axis), shifted((-axis[0], -axis[1]))
+        boundary = (labels(ahead, **values) != own) | (labels(behind, **values) != own)
+        jump = np.abs(brick_height(ahead[:, 0], ahead[:, 1], **values) - brick_height(behind[:, 0], behind[:, 1], **values))
+        wall_here |= boundary & (jump >= WALL_JUMP)
+    return wall_here
+
+
+def metrics(traced_uv, true_uv, values, *, wall=None):
     """The study's metrics of traced UVs (N, 2) against the ground truth's UVs (N, 2).
 
     Labels are what a material shows: the brick id where the UV lies on a brick, else mortar.
     The truth mesh's vertices sit on the brick edges (counts and mortar are chosen so), so its
-    side walls lie inside the brick mask and are labelled brick.
+    side walls lie inside the brick mask and are labelled brick. ``wall``: the truth mesh's cut
+    width in UV units (default one texel), for the side-wall split.
     """
     nan = int(np.isnan(traced_uv).any(-1).sum())
     ok = np.isfinite(traced_uv).all(-1)
     error = np.abs(traced_uv[ok] - true_uv[ok]).max(-1) * TEXELS
     wrong = labels(traced_uv[ok], **values) != labels(true_uv[ok], **values)
+    side = side_walls(true_uv[ok], values, 1.5 * (wall or 1.0 / TEXELS))
+    share = 100.0 / len(traced_uv)
     return {"uv_error_texels_p95": float(np.percentile(error, 95)),
+            "uv_error_texels_p99": float(np.percentile(error, 99)),
             "uv_error_texels_median": float(np.median(error)),
-            "wrong_pixels_pct": float(100.0 * (wrong.sum() + nan) / len(traced_uv)), "nan_pixels": nan}
+            "wrong_pixels_pct": float(share * (wrong.sum() + nan)),
+            "side_wall_wrong_pct": float(share * (wrong & side).sum()),
+            "other_wrong_pct": float(share * ((wrong & ~side).sum() + nan)), "nan_pixels": nan}
 
 
 def view_vector(view_deg, azimuth_deg=AZIMUTH):
@@ -104,7 +138,7 @@ def truth(values, view_deg, resolution, cuts):
     return result.combined[..., :2], result.alpha > 0.5, seconds
 
 
-def numpy_trace(uv0, view_deg, steps, values):
+def numpy_trace(uv0, view_deg, steps, values, refinement="pom"):
     from ..core import pom
     from ..core.brick import brick_height
 
@@ -112,12 +146,13 @@ def numpy_trace(uv0, view_deg, steps, values):
 
     def trace():
         return pom.trace(lambda q: brick_height(q[:, 0], q[:, 1], **values), uv0, view, depth=DEPTH,
-                         min_steps=steps, max_steps=steps).uv
+                         min_steps=steps, max_steps=steps, refinement=refinement,
+                         refine_steps=REFINEMENTS[refinement]).uv
 
     return timed(trace, repeat=1, warmup=0)
 
 
-def nodes_trace(values, view_deg, steps, resolution, baked=None):
+def nodes_trace(values, view_deg, steps, resolution, baked=None, refinement="pom"):
     """Cycles render of the Brick wall tracer: (traced UV (H, W, 2), coverage, seconds)."""
     from .. import render
     from ...node_groups.brick_wall import brick_wall_material
@@ -126,7 +161,8 @@ def nodes_trace(values, view_deg, steps, resolution, baked=None):
     plane = render.uv_plane(SIZE)
     source = _baked_height(values, baked) if baked else None
     brick_wall_material(obj=plane, depth=DEPTH, min_steps=steps, max_steps=steps, aovs=True,
-                        height_source=source, **values)
+                        height_source=source, refinement=refinement, refine_steps=REFINEMENTS[refinement],
+                        **values)
     _camera(view_deg)
     options = dict(aovs={"traced_uv": "COLOR"}, resolution=resolution)
     seconds, result = timed(lambda: render.render(**options), repeat=3, warmup=1)
@@ -153,8 +189,11 @@ def _baked_height(values, size):
     return image_height_group(image, interpolation="Linear", extension="REPEAT", name="Brick height image")
 
 
-def study(softnesses, steps_list, views, *, resolution, cuts, nodes_steps=(), baked=None):
-    """Yield the rows of the artefact study (see the module docstring)."""
+def study(softnesses, steps_list, views, *, resolution, cuts, nodes_steps=(), baked=None,
+          refinements=tuple(REFINEMENTS), nodes_refined=()):
+    """Yield the rows of the artefact study (see the module docstring): numpy for every
+    refinement and step count, nodes (pom refinement) at ``nodes_steps`` and, for each
+    refinement of ``nodes_refined``, at the largest of ``nodes_steps``."""
     for view_deg in views:
         uv0_image, flat = surface_uv(view_deg, resolution)
         for softness in softnesses:
@@ -165,26 +204,37 @@ def study(softnesses, steps_list, views, *, resolution, cuts, nodes_steps=(), ba
             yield row("truth", f"displacement-{cuts}", {**params, "steps": 0},
                       {"uv_error_texels_p95": 0.0, "wrong_pixels_pct": 0.0, "nan_pixels": int(np.isnan(true_uv).any(-1).sum())},
                       truth_seconds)
-            for steps in steps_list:
-                seconds, traced = numpy_trace(uv0_image[both], view_deg, steps, values)
-                yield row("numpy", "pom", {**params, "steps": steps}, metrics(traced, true_uv[both], values), seconds)
+
+            def measure(traced):
+                return metrics(traced, true_uv[both], values, wall=1.0 / cuts)
+
+            for refinement in refinements:
+                for steps in steps_list:
+                    seconds, traced = numpy_trace(uv0_image[both], view_deg, steps, values, refinement)
+                    yield row("numpy", refinement, {**params, "steps": steps, "refinement": refinement},
+                              measure(traced), seconds)
             for steps in nodes_steps:
                 variants = [("procedural", None)] + ([(f"baked-{baked}", baked)] if baked else [])
                 for variant, bake in variants:
                     traced, covered_nodes, seconds = nodes_trace(values, view_deg, steps, resolution, bake)
-                    yield row("nodes", variant, {**params, "steps": steps},
-                              metrics(traced[both], true_uv[both], values), seconds)
+                    yield row("nodes", variant, {**params, "steps": steps, "refinement": "pom"},
+                              measure(traced[both]), seconds)
+            for refinement in nodes_refined:
+                steps = max(nodes_steps)
+                traced, _, seconds = nodes_trace(values, view_deg, steps, resolution, None, refinement)
+                yield row("nodes", f"procedural {refinement}", {**params, "steps": steps, "refinement": refinement},
+                          measure(traced[both]), seconds)
 
 
 def rows(quick):
     if quick:
         yield from study((0.0, 0.5, 1.0, 2.0), (8, 16, 32, 64), (60.0,), resolution=QUICK_RESOLUTION, cuts=512,
-                         nodes_steps=(8, 32), baked=None)
+                         nodes_steps=(8, 32), baked=None, nodes_refined=("secant",))
         # procedural against baked at equal steps: one softness
         yield from _timing((8, 32), QUICK_RESOLUTION)
     else:
         yield from study((0.0, 0.5, 1.0, 2.0), (8, 16, 32, 64), (45.0, 70.0), resolution=RESOLUTION, cuts=1024,
-                         nodes_steps=(8, 16, 32, 64), baked=TEXELS)
+                         nodes_steps=(8, 32), baked=TEXELS, nodes_refined=("none", "binary", "secant"))
 
 
 def _timing(steps_list, resolution, softness=1.0, view_deg=60.0):
@@ -196,3 +246,50 @@ def _timing(steps_list, resolution, softness=1.0, view_deg=60.0):
         traced, _, seconds = nodes_trace(values, view_deg, steps, resolution, TEXELS)
         yield row("nodes", f"baked-{TEXELS}", {"edge_softness_texels": softness, "view_deg": view_deg, "steps": steps},
                   metrics(traced[both], true_uv[both], values), seconds)
+
+
+def _figure(value):
+    return f"{value:.3g}"
+
+
+def readme_tables(report):
+    """{block key: markdown table} of the README, from a report of this bench (numpy rows)."""
+    rows = [r for r in report["rows"] if r["backend"] == "numpy"]
+    views = sorted({r["params"]["view_deg"] for r in rows})
+    steps_list = sorted({r["params"]["steps"] for r in rows})
+    softnesses = sorted({r["params"]["edge_softness_texels"] for r in rows})
+
+    def find(softness, view, steps, refinement):
+        return next((r["metrics"] for r in rows if r["params"]["edge_softness_texels"] == softness
+                     and r["params"]["view_deg"] == view and r["params"]["steps"] == steps
+                     and r["variant"] == refinement), None)
+
+    def table(header, lines):
+        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        return "\n".join(out + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
+
+    header = ["edge softness"] + [f"{view:g}°: {steps}" if i == 0 else f"{steps}" for view in views
+                                  for i, steps in enumerate(steps_list)]
+    lines = []
+    for softness in softnesses:
+        cells = [f"{softness:g} texels"]
+        for view in views:
+            for steps in steps_list:
+                m = find(softness, view, steps, "pom")
+                cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} / {_figure(m['uv_error_texels_p95'])}")
+        lines.append(cells)
+    tables = {"brick-steps": table(header, lines)}
+
+    steps = 32 if 32 in steps_list else max(steps_list)
+    header = ["edge softness", "refinement"] + [f"{view:g}°, {steps} steps: wrong % (side wall + other) / p99" for view in views]
+    lines = []
+    for softness in softnesses:
+        for refinement in REFINEMENTS:
+            cells = [f"{softness:g} texels", refinement]
+            for view in views:
+                m = find(softness, view, steps, refinement)
+                cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} ({_figure(m['side_wall_wrong_pct'])}"
+                             f" + {_figure(m['other_wrong_pct'])}) / {_figure(m['uv_error_texels_p99'])}")
+            lines.append(cells)
+    tables["brick-refinements"] = table(header, lines)
+    return tables

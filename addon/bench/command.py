@@ -21,12 +21,12 @@ def run(args):
         import json
         from pathlib import Path
 
-        from . import plot_report
+        from . import plot_all
 
         if not Path(out).is_file():
             raise ValueError(f"--out={out!r}: no report to plot; run the bench first")
-        png = plot_report(json.loads(Path(out).read_text(encoding="utf-8")), str(Path(out).with_suffix(".png")))
-        print(f"wrote {png}")
+        for png in plot_all(json.loads(Path(out).read_text(encoding="utf-8")), out):
+            print(f"wrote {png}")
         return 0
     report = run_bench(args.technique, out, quick=args.quick)
     print(f"wrote {out} ({len(report['rows'])} rows) and its plot")
