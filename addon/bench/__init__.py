@@ -51,6 +51,12 @@ def row(backend, variant, params, metrics, seconds, peak_mb=None):
     return result
 
 
+def markdown_table(header, lines):
+    """A Markdown table (README bench tables) of ``header`` cells and ``lines`` of cells."""
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(out + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
+
+
 def timed(function, *, repeat=5, warmup=1):
     """Median wall time of ``function()`` over ``repeat`` runs after ``warmup``; and its last result."""
     for _ in range(warmup):

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import row, timed
+from . import markdown_table, row, timed
 
 ERROR_METRIC = "uv_error_texels_p95"
 TEXELS = 256  # the equivalent heightmap: texels per tile side
@@ -264,10 +264,6 @@ def readme_tables(report):
                      and r["params"]["view_deg"] == view and r["params"]["steps"] == steps
                      and r["variant"] == refinement), None)
 
-    def table(header, lines):
-        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        return "\n".join(out + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
-
     header = ["edge softness"] + [f"{view:g}°: {steps}" if i == 0 else f"{steps}" for view in views
                                   for i, steps in enumerate(steps_list)]
     lines = []
@@ -278,7 +274,7 @@ def readme_tables(report):
                 m = find(softness, view, steps, "pom")
                 cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} / {_figure(m['uv_error_texels_p95'])}")
         lines.append(cells)
-    tables = {"brick-steps": table(header, lines)}
+    tables = {"brick-steps": markdown_table(header, lines)}
 
     steps = 32 if 32 in steps_list else max(steps_list)
     header = ["edge softness", "refinement"] + [f"{view:g}°, {steps} steps: wrong % (side wall + other) / p99" for view in views]
@@ -291,5 +287,5 @@ def readme_tables(report):
                 cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} ({_figure(m['side_wall_wrong_pct'])}"
                              f" + {_figure(m['other_wrong_pct'])}) / {_figure(m['uv_error_texels_p99'])}")
             lines.append(cells)
-    tables["brick-refinements"] = table(header, lines)
+    tables["brick-refinements"] = markdown_table(header, lines)
     return tables

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import pom as core
-from . import row, timed
+from . import markdown_table, row, timed
 
 ERROR_METRIC = "uv_error_texels_p99"
 RESOLUTION = (128, 128)  # the pixel budget of every image (W × H ≈ 128², aspect from the view)
@@ -775,12 +775,6 @@ def _find(rows, backend, variant, view=None):
                  and (view is None or r["params"]["view_deg"] == view)), None)
 
 
-def _table(header, lines):
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(line) + " |" for line in lines]
-    return "\n".join(out) + "\n"
-
-
 def _variants(rows):
     return list(dict.fromkeys(r["variant"] for r in rows if r["backend"] == "nodes"))
 
@@ -805,23 +799,27 @@ def readme_tables(report):
         lines.append([label] + [" / ".join(_cell(_find(fbm, "truth", variant, v), k) for k in
                                            ("uv_error_texels_p95", "uv_error_texels_p99", "uv_error_texels_max"))
                                 for v in views] + ["–"])
-    tables["pom-views"] = _table(header, lines)
+    tables["pom-views"] = markdown_table(header, lines)
 
-    header = ["relief", "steps+refinement"] + [f"{v:g}°: p99 / edge p99 / > 1 texel" for v in STEEP] + ["silhouette % 70°"]
+    header = ["relief", "steps+refinement"] + [f"{v:g}°: p95 / p99 / edge p99 / > 1 texel" for v in STEEP]
+    header.append("silhouette % 70°")
     lines = []
     for relief in ("fbm256", "fbm1024", "walls", "brick", "demo"):
         rows = _scene_rows(report, relief=relief)
+        if not rows:
+            continue
         for variant in [v for v in _variants(rows) if "scene" not in v] + ["resolution"]:
             backend = "truth" if variant == "resolution" else "nodes"
             cells = [relief, "truth's own error" if variant == "resolution" else variant]
             for view in STEEP:
                 r = _find(rows, backend, variant, view)
                 share = "–" if r is None else f"{100 * r['metrics']['share_over_1_texel']:.2g} %"
-                cells.append(f"{_cell(r, 'uv_error_texels_p99')} / {_cell(r, 'edge_error_texels_p99')} / {share}")
+                cells.append(" / ".join(_cell(r, k) for k in ("uv_error_texels_p95", "uv_error_texels_p99",
+                                                              "edge_error_texels_p99")) + f" / {share}")
             r = _find(rows, backend, variant, 70.0)
             cells.append("–" if r is None else _figure(r["metrics"]["silhouette_mismatch_pct"]))
             lines.append(cells)
-    tables["pom-reliefs"] = _table(header, lines)
+    tables["pom-reliefs"] = markdown_table(header, lines)
 
     header = ["relief", "camera"] + [f"{v:g}°: p95 / p99 / edge p99" for v in views]
     lines = []
@@ -833,7 +831,7 @@ def readme_tables(report):
             cells.append(" / ".join(_cell(r, k) for k in ("uv_error_texels_p95", "uv_error_texels_p99",
                                                           "edge_error_texels_p99")))
         lines.append(cells)
-    tables["pom-cameras"] = _table(header, lines)
+    tables["pom-cameras"] = markdown_table(header, lines)
 
     lines = []
     for r in report["rows"]:
@@ -843,6 +841,6 @@ def readme_tables(report):
             lines.append([p["relief"], p["camera"], f"{p['view_deg']:g}°", r["variant"]] +
                          [_cell(r, k) for k in ("uv_error_texels_p95", "uv_error_texels_p99", "edge_error_texels_p99")]
                          + [_figure(r["metrics"]["silhouette_mismatch_pct"]), _figure(r["seconds"])])
-    tables["pom-mesh"] = _table(["relief", "camera", "view", "compared", "p95", "p99", "edge p99", "silhouette %",
+    tables["pom-mesh"] = markdown_table(["relief", "camera", "view", "compared", "p95", "p99", "edge p99", "silhouette %",
                                  "mesh s"], lines)
     return tables
