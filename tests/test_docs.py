@@ -32,7 +32,8 @@ def test_readme_bench_figures_are_those_of_the_committed_reports():
     """The bench tables are made from bench/*.json: a figure edited by hand (or a report
     re-run without `python -m bumpkit docs`) makes the README check fail."""
     text = docs.README.read_text(encoding="utf-8")
-    for technique, names in (("pom", ("views", "reliefs", "cameras", "mesh")), ("brick", ("steps", "refinements"))):
+    for technique, names in (("pom", ("views", "reliefs", "cameras", "mesh", "eevee")),
+                              ("brick", ("steps", "refinements"))):
         tables = docs.bench_tables(technique)
         for name in names:
             assert f"<!-- bench:{technique}-{name} -->\n{tables[name]}<!-- /bench -->" in text

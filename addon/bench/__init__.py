@@ -145,7 +145,7 @@ def plot_report(report, png, *, metric=None, title=None, select=None):
     for r in report["rows"]:
         if metric in r["metrics"] and (select is None or select(r)):
             series.setdefault((r["backend"], r["variant"]), []).append((r["seconds"], r["metrics"][metric]))
-    figure, axes = plt.subplots(figsize=(7, 4.5), dpi=100)
+    figure, axes = plt.subplots(figsize=(9, 4.5), dpi=100)
     floor = 1e-9  # an exact zero cannot sit on a log axis
     variants = sorted({variant for _, variant in series})
     colours = plt.get_cmap("tab20" if len(variants) > 10 else "tab10")
@@ -161,8 +161,8 @@ def plot_report(report, png, *, metric=None, title=None, select=None):
     heading = f'{report["technique"]}{quick}' + (f": {title}" if title else "")
     axes.set_title(f'{heading}\nBlender {report["blender"]}, {report["machine"]}', fontsize=9)
     axes.grid(True, which="both", alpha=0.3)
-    if series:
-        axes.legend(fontsize=7)
+    if series:  # beside the axes, where it hides no point
+        axes.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     figure.tight_layout()
     with atomic_output(png) as tmp:
         figure.savefig(tmp, format="png")

@@ -253,7 +253,7 @@ def _figure(value):
 
 
 def readme_tables(report):
-    """{block key: markdown table} of the README, from a report of this bench (numpy rows)."""
+    """{name: markdown table} of the README (block ``bench:brick-NAME``), from a report of this bench (numpy rows)."""
     rows = [r for r in report["rows"] if r["backend"] == "numpy"]
     views = sorted({r["params"]["view_deg"] for r in rows})
     steps_list = sorted({r["params"]["steps"] for r in rows})
@@ -274,7 +274,7 @@ def readme_tables(report):
                 m = find(softness, view, steps, "pom")
                 cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} / {_figure(m['uv_error_texels_p95'])}")
         lines.append(cells)
-    tables = {"brick-steps": markdown_table(header, lines)}
+    tables = {"steps": markdown_table(header, lines)}
 
     steps = 32 if 32 in steps_list else max(steps_list)
     header = ["edge softness", "refinement"] + [f"{view:g}°, {steps} steps: wrong % (side wall + other) / p99" for view in views]
@@ -287,5 +287,5 @@ def readme_tables(report):
                 cells.append("–" if m is None else f"{_figure(m['wrong_pixels_pct'])} ({_figure(m['side_wall_wrong_pct'])}"
                              f" + {_figure(m['other_wrong_pct'])}) / {_figure(m['uv_error_texels_p99'])}")
             lines.append(cells)
-    tables["brick-refinements"] = markdown_table(header, lines)
+    tables["refinements"] = markdown_table(header, lines)
     return tables

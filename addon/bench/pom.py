@@ -780,7 +780,7 @@ def _variants(rows):
 
 
 def readme_tables(report):
-    """{block key: markdown table} of the README, from a report of this bench."""
+    """{name: markdown table} of the README (block ``bench:pom-NAME``), from a report of this bench."""
     tables = {}
     fbm = _scene_rows(report, relief="fbm256")
     views = sorted({r["params"]["view_deg"] for r in fbm})
@@ -799,7 +799,7 @@ def readme_tables(report):
         lines.append([label] + [" / ".join(_cell(_find(fbm, "truth", variant, v), k) for k in
                                            ("uv_error_texels_p95", "uv_error_texels_p99", "uv_error_texels_max"))
                                 for v in views] + ["–"])
-    tables["pom-views"] = markdown_table(header, lines)
+    tables["views"] = markdown_table(header, lines)
 
     header = ["relief", "steps+refinement"] + [f"{v:g}°: p95 / p99 / edge p99 / > 1 texel" for v in STEEP]
     header.append("silhouette % 70°")
@@ -819,7 +819,7 @@ def readme_tables(report):
             r = _find(rows, backend, variant, 70.0)
             cells.append("–" if r is None else _figure(r["metrics"]["silhouette_mismatch_pct"]))
             lines.append(cells)
-    tables["pom-reliefs"] = markdown_table(header, lines)
+    tables["reliefs"] = markdown_table(header, lines)
 
     header = ["relief", "camera"] + [f"{v:g}°: p95 / p99 / edge p99" for v in views]
     lines = []
@@ -831,7 +831,7 @@ def readme_tables(report):
             cells.append(" / ".join(_cell(r, k) for k in ("uv_error_texels_p95", "uv_error_texels_p99",
                                                           "edge_error_texels_p99")))
         lines.append(cells)
-    tables["pom-cameras"] = markdown_table(header, lines)
+    tables["cameras"] = markdown_table(header, lines)
 
     lines = []
     for r in report["rows"]:
@@ -841,6 +841,11 @@ def readme_tables(report):
             lines.append([p["relief"], p["camera"], f"{p['view_deg']:g}°", r["variant"]] +
                          [_cell(r, k) for k in ("uv_error_texels_p95", "uv_error_texels_p99", "edge_error_texels_p99")]
                          + [_figure(r["metrics"]["silhouette_mismatch_pct"]), _figure(r["seconds"])])
-    tables["pom-mesh"] = markdown_table(["relief", "camera", "view", "compared", "p95", "p99", "edge p99", "silhouette %",
+    eevee = [r for r in report["rows"] if r["variant"] == "eevee-compile pom"]
+    tables["eevee"] = markdown_table(
+        ["steps", "nodes", "EEVEE compile s", "over a Principled material"],
+        [[str(r["params"]["steps"]), str(int(r["metrics"]["node_count"])), _figure(r["metrics"]["compile_seconds"]),
+          _figure(r["metrics"]["eevee_compile_ratio"])] for r in eevee])
+    tables["mesh"] = markdown_table(["relief", "camera", "view", "compared", "p95", "p99", "edge p99", "silhouette %",
                                  "mesh s"], lines)
     return tables
