@@ -622,7 +622,9 @@ def scenes(quick):
         return [("fbm256", "ortho", 70.0, ((8, "pom", "UV"), (32, "secant", "UV"), (32, "secant", "SCENE"))),
                 ("walls", "perspective", 45.0, REFERENCE_VARIANT)]
     grid = [("fbm256", "ortho", view, VARIANTS) for view in VIEWS]
-    grid += [(name, "ortho", view, SHORT_VARIANTS) for name in ("fbm1024", "walls", "brick") for view in STEEP]
+    deep = SHORT_VARIANTS + ((128, "secant", "UV"),)  # the 1024² field needs more steps: how many
+    grid += [("fbm1024", "ortho", view, deep) for view in STEEP]
+    grid += [(name, "ortho", view, SHORT_VARIANTS) for name in ("walls", "brick") for view in STEEP]
     grid += [(name, "perspective", view, REFERENCE_VARIANT) for name in ("fbm256", "walls") for view in VIEWS]
     grid += [("demo", "ortho", view, SHORT_VARIANTS) for view in STEEP]
     return grid
