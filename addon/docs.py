@@ -6,7 +6,9 @@ An options table stands between ``<!-- options:KEY -->`` and ``<!-- /options -->
 README.md, a bench table between ``<!-- bench:TECHNIQUE-NAME -->`` and ``<!-- /bench -->``
 (made by the technique's ``readme_tables(report)`` from ``bench/TECHNIQUE.json``).
 ``python -m bumpkit docs`` rewrites them, ``--check`` fails when one is out of date (a test
-runs that check, so the README cannot drift from the code or from the measured figures).
+runs that check, so the README cannot drift from the code or from the measured figures). Both
+also fail when the text after a section's bench tables cites a decimal figure none of them shows.
+A new bench adds its ``readme_tables`` and its blocks; nothing here changes.
 """
 
 import json
@@ -62,6 +64,42 @@ def bench_tables(technique, bench_dir=BENCH_DIR):
     return load(technique).readme_tables(report)
 
 
+_HEADING = re.compile(r"^#{1,6} ", re.MULTILINE)
+# A figure the text cites: a decimal, not part of a version (5.3.0) and not a target (≤ 2.5 s).
+_CITED_FIGURE = re.compile(r"(?<![\w.])(?<![≤≥<>] )\d+\.\d+(?:e-?\d+)?(?!\.?\d)")
+_TABLE_FIGURE = re.compile(r"\d+\.\d+(?:e-?\d+)?")
+
+
+def bench_sections(text):
+    """[(techniques, prose)]: per README section holding bench blocks, the techniques of those
+    blocks and the text from its first block to the next heading, blocks left out (the set-up
+    before the first table describes the bench; what follows reports its figures)."""
+    sections = []
+    position = 0
+    while (match := _BENCH_BLOCK.search(text, position)) is not None:
+        heading = _HEADING.search(text, match.start())
+        end = heading.start() if heading else len(text)
+        blocks = list(_BENCH_BLOCK.finditer(text, match.start(), end))
+        techniques = tuple(dict.fromkeys(block.group(2) for block in blocks))
+        sections.append((techniques, _BENCH_BLOCK.sub("", text[match.start():end])))
+        position = end
+    return sections
+
+
+def uncited_figures(text, bench_dir=BENCH_DIR):
+    """{techniques: [figure, …]}: decimal figures the text after a section's bench tables cites
+    that none of those tables shows (a figure copied by hand, or left from an older report)."""
+    problems = {}
+    for techniques, prose in bench_sections(text):
+        shown = set()
+        for technique in techniques:
+            shown.update(_TABLE_FIGURE.findall("".join(bench_tables(technique, bench_dir).values())))
+        missing = [figure for figure in _CITED_FIGURE.findall(prose) if figure not in shown]
+        if missing:
+            problems[techniques] = list(dict.fromkeys(missing))
+    return problems
+
+
 def render_readme(text, bench_dir=BENCH_DIR):
     """``text`` with every options block filled from its generator and every bench block from
     its technique's report in ``bench_dir``."""
@@ -97,11 +135,15 @@ def run(args):
     path = Path(args.readme)
     text = path.read_text(encoding="utf-8")
     fresh = render_readme(text)
-    if args.check:
-        if fresh != text:
-            print(f"{path}: generated tables are out of date; run python -m bumpkit docs")
-            return 1
-        return 0
-    path.write_text(fresh, encoding="utf-8")
-    print(f"updated {path}")
-    return 0
+    if args.check and fresh != text:
+        print(f"{path}: generated tables are out of date; run python -m bumpkit docs")
+        return 1
+    if not args.check:
+        path.write_text(fresh, encoding="utf-8")
+        print(f"updated {path}")
+    stale = uncited_figures(fresh)
+    for techniques, figures in stale.items():
+        reports = ", ".join(f"bench/{technique}.json" for technique in techniques)
+        print(f"{path}: the text after the {'/'.join(techniques)} tables cites {', '.join(figures)}, "
+              f"not in {reports}: correct the text")
+    return 1 if stale else 0

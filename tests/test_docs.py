@@ -7,7 +7,7 @@ import re
 import pytest
 
 import bumpkit
-from bumpkit.addon import docs, generators
+from bumpkit.addon import bench, docs, generators
 
 
 def test_readme_generator_tables_are_current():
@@ -28,19 +28,30 @@ def test_tables_follow_a_changed_default():
     assert "| Refinement |  | `pom` | `none`, `pom`, `binary`, `secant` |" in table
 
 
-def test_readme_bench_figures_are_those_of_the_committed_reports():
-    """The bench tables are made from bench/*.json: a figure edited by hand (or a report
-    re-run without `python -m bumpkit docs`) makes the README check fail."""
+@pytest.mark.parametrize("technique", sorted(bench.TECHNIQUES))
+def test_every_bench_table_is_made_from_its_committed_report(technique):
+    """A bench's README tables are made from bench/TECHNIQUE.json: a figure edited by hand (or a
+    report re-run without `python -m bumpkit docs`) makes the README check fail, and every
+    table the bench makes stands in the README."""
     text = docs.README.read_text(encoding="utf-8")
-    for technique, names in (("pom", ("views", "reliefs", "cameras", "mesh", "eevee")),
-                              ("brick", ("steps", "refinements"))):
-        tables = docs.bench_tables(technique)
-        for name in names:
-            assert f"<!-- bench:{technique}-{name} -->\n{tables[name]}<!-- /bench -->" in text
-    block = text.index("<!-- bench:pom-views -->")
-    figure = re.compile(r"\d+\.\d+").search(text, block)
+    tables = docs.bench_tables(technique)
+    assert tables, f"{technique} makes no README table"
+    for name, table in tables.items():
+        assert f"<!-- bench:{technique}-{name} -->\n{table}<!-- /bench -->" in text, \
+            f"README has no current block bench:{technique}-{name}; run `python -m bumpkit docs`"
+    block = text.index(f"<!-- bench:{technique}-")
+    figure = re.compile(r"\d+(\.\d+)?").search(text, text.index("|---", block))
     edited = text[:figure.start()] + str(float(figure.group()) + 1) + text[figure.end():]
     assert docs.render_readme(edited) == text
+
+
+def test_make_bench_runs_every_bench_then_the_tables():
+    makefile = (docs.README.parent / "Makefile").read_text(encoding="utf-8")
+    listed = re.search(r"^BENCHES := (.*)$", makefile, re.MULTILINE).group(1).split()
+    assert sorted(listed) == sorted(bench.TECHNIQUES)
+    recipe = makefile[makefile.index("\nbench:"):]
+    assert "bumpkit bench $$technique --out bench/$$technique.json" in recipe
+    assert "bumpkit docs" in recipe
 
 
 def test_a_bench_block_naming_no_table_is_refused():
@@ -48,14 +59,19 @@ def test_a_bench_block_naming_no_table_is_refused():
         docs.render_readme("<!-- bench:pom-nothing -->\n<!-- /bench -->\n")
 
 
-@pytest.mark.parametrize("technique, heading", [("pom", "### Procedural brick"), ("brick", "### Normals from height")])
-def test_readme_prose_around_the_bench_tables_cites_only_their_figures(technique, heading):
-    """Every decimal figure written among and after a technique's bench tables (the set-up
-    comes before them) is one of those tables' figures."""
+@pytest.mark.parametrize("technique", sorted(bench.TECHNIQUES))
+def test_readme_text_after_the_bench_tables_cites_only_their_figures(technique):
+    """Every decimal figure written among and after a bench's tables, up to the next heading (the
+    set-up comes before them; targets such as "≤ 2.5 s" are not figures), is one of the
+    figures of the tables in that section."""
     text = docs.README.read_text(encoding="utf-8")
-    start = text.index(f"<!-- bench:{technique}-")
-    section = text[start:text.index(heading, start)]
-    prose = re.sub(r"<!-- bench:.*?<!-- /bench -->", "", section, flags=re.DOTALL)
-    figures = set(re.findall(r"\d+\.\d+(?:e-?\d+)?", "".join(docs.bench_tables(technique).values())))
-    cited = re.findall(r"(?<![\w.])\d+\.\d+(?:e-?\d+)?", prose)
-    assert cited and set(cited) <= figures, sorted(set(cited) - figures)
+    sections = [techniques for techniques, _ in docs.bench_sections(text) if technique in techniques]
+    assert len(sections) == 1, f"the tables of {technique} stand in {len(sections)} README sections"
+    assert docs.uncited_figures(text).get(sections[0]) is None, docs.uncited_figures(text)[sections[0]]
+
+
+def test_a_figure_not_in_the_tables_is_found():
+    table = docs.bench_tables("dspatch")["oracle"]
+    text = (f"## DSPatchmaps\n\n<!-- bench:dspatch-oracle -->\n{table}<!-- /bench -->\n\n"
+            "The oracle is 96.6× slower (target ≥ 100.5×, bpy 5.3.0), 97.1× in another run.\n\n## Next\n\n3.25\n")
+    assert docs.uncited_figures(text) == {("dspatch",): ["97.1"]}

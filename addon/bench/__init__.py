@@ -6,6 +6,8 @@ A technique is a module listed in ``TECHNIQUES`` with
 - ``ERROR_METRIC``: the metric plotted against seconds,
 - ``RESOLUTION``: (width, height) of its renders, or ``None``,
 - ``rows(quick)``: yields rows made with :func:`row`; ``quick`` must finish in ≤ 90 s;
+- ``readme_tables(report)``: {name: Markdown table} from a report of this bench, the README's
+  ``<!-- bench:TECHNIQUE-NAME -->`` blocks (``python -m bumpkit docs``);
 - optionally ``PLOTS``: {file suffix: (metric, title, select(row) → bool)}, the plots drawn
   instead of the one of ``ERROR_METRIC`` over every row.
 Times are medians of repeated runs in one process (:func:`timed`); compare them as ratios.
@@ -56,6 +58,19 @@ def markdown_table(header, lines):
     """A Markdown table (README bench tables) of ``header`` cells and ``lines`` of cells."""
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return "\n".join(out + ["| " + " | ".join(line) + " |" for line in lines]) + "\n"
+
+
+def figure(value, digits=3):
+    """A README table's figure: ``digits`` significant digits (trailing zeros kept), below 1e-3
+    in scientific notation, from 10**digits on as a whole number."""
+    if value == 0:
+        return "0"
+    if abs(value) >= 10 ** digits:
+        return f"{value:.0f}"
+    if abs(value) < 1e-3:
+        mantissa, exponent = f"{value:.{digits - 1}e}".split("e")
+        return f"{mantissa}e{int(exponent)}"
+    return f"{value:#.{digits}g}".rstrip(".")
 
 
 def timed(function, *, repeat=5, warmup=1):

@@ -17,6 +17,8 @@ Target: every rebuild ≤ 1 s, a 128-step group included. The plot shows nodes a
 
 import time
 
+from . import figure, markdown_table
+
 ERROR_METRIC = "nodes"
 RESOLUTION = None
 
@@ -125,3 +127,24 @@ def rows(quick):
     else:
         yield from pom_rows(POM_STEPS, repeat=3)
         yield from generator_rows(GENERATOR_CHANGES, repeat=3)
+
+
+def _change(r):
+    p = r["params"]
+    if r["variant"] == "pom group":
+        return f'POM group, {p["steps"]} steps: from nothing / from {max(1, p["steps"] // 2)} steps'
+    return f'{r["variant"]}, {p["option"]} {_setting(p["from"])} → {_setting(p["value"])}'
+
+
+def _setting(value):
+    return ("on" if value else "off") if isinstance(value, bool) else str(value)
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:build-NAME``), from a report of this bench."""
+    lines = []
+    for r in report["rows"]:
+        m = r["metrics"]
+        rebuild = f' / {figure(m["rebuild_seconds"])}' if "rebuild_seconds" in m else ""
+        lines.append([_change(r), figure(r["seconds"]) + rebuild, str(m["nodes"]), str(m["built_nodes"])])
+    return {"rebuilds": markdown_table(["build", "seconds", "nodes compiled", "nodes stored"], lines)}

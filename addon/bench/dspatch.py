@@ -121,3 +121,24 @@ def rows(quick, *, cases=CASES, oracle_sizes=ORACLE_SIZES):
                          "ratio_to_randn": seconds / randn_seconds, "pairs": len(oracle_times),
                          "vectorised_seconds": vectorised_seconds, "vectorised_speedup": speedup},
                         seconds)
+
+
+def _case(params):
+    columns, rows = params["count"].split("x")
+    size = f'{params["size"]}²'
+    return size if params["count"] == "1x1" else f"{columns} × {rows} patches of {size}"
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:dspatch-NAME``), from a report of this bench."""
+    figure = bench.figure
+    bakes = [[_case(r["params"]), figure(m["bake_seconds"]), figure(m["ratio_to_randn"]), figure(m["write_seconds"]),
+              figure(m["bake_write_seconds"]), figure(m["peak_over_output"])]
+             for r in report["rows"] if r["variant"] == "vectorised" for m in [r["metrics"]]]
+    oracle = [[_case(r["params"]), figure(m["bake_seconds"]), figure(m["vectorised_seconds"]),
+               figure(m["vectorised_speedup"]), str(m["pairs"])]
+              for r in report["rows"] if r["variant"] == "loop-oracle" for m in [r["metrics"]]]
+    return {"bakes": bench.markdown_table(["case", "bake s", "bake / the same number of normal draws",
+                                           "ZIP write s", "bake + write s", "peak / output"], bakes),
+            "oracle": bench.markdown_table(["case", "loop oracle s", "vectorised s",
+                                            "oracle / vectorised (median of rounds)", "rounds"], oracle)}

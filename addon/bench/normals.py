@@ -23,7 +23,7 @@ import tempfile
 
 import numpy as np
 
-from . import row, timed
+from . import figure, markdown_table, row, timed
 from ..core import normals
 from ..exr import write_exr
 
@@ -182,3 +182,22 @@ def rows(quick):
                 seconds, result = timed(lambda: render.render(**options), repeat=repeat)
                 yield row("osl", f"scheme {scheme}, {field}", dict(base, scheme=str(scheme), engine="cycles"),
                           angle_metrics(result.rgb, truth, edges), seconds)
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:normals-NAME``), from a report of this
+    bench: the numpy rows (nodes and OSL give their errors) and Blender's Bump node."""
+    def find(field, scheme):
+        return next(r["metrics"] for r in report["rows"] if r["backend"] in ("numpy", "blender")
+                    and r["params"]["field"] == field and r["params"]["scheme"] == scheme)
+
+    schemes = list(dict.fromkeys(r["params"]["scheme"] for r in report["rows"] if r["backend"] == "numpy"))
+    lines = []
+    for scheme in schemes + ["bump"]:
+        smooth, hard = find("smooth", scheme), find("hard", scheme)
+        lines.append(["Blender's Bump node" if scheme == "bump" else scheme,
+                      f'{figure(smooth["angle_error_deg_mean"])} / {figure(smooth["angle_error_deg_p95"])}',
+                      figure(hard["angle_error_deg_mean"]),
+                      f'{figure(hard["edge_angle_error_deg_mean"])} / {figure(hard["edge_angle_error_deg_p95"])}'])
+    return {"schemes": markdown_table(["scheme", "smooth field mean / p95 °", "hard-edged field mean °",
+                                       "near creases mean / p95 °"], lines)}

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from . import row, timed
+from . import figure, markdown_table, row, timed
 from ..core import patterns as core
 
 ERROR_METRIC = "normal_error_deg_p95"
@@ -374,3 +374,28 @@ def rows(quick):
                 yield row(backend, variant, {**params, "engine": engine}, metrics, seconds)
             yield row("truth", name, {**params, "engine": "cycles"}, {"nan_pixels": nonfinite_pixels(truth)},
                       truth_seconds)
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:patterns-NAME``), from a report of this
+    bench: Cycles rows, the node group's where it covers the pattern, else the OSL script's."""
+    def find(backend, name, view):
+        return next((r for r in report["rows"] if r["backend"] == backend and r["variant"] == name
+                     and r["params"]["view_deg"] == view), None)
+
+    def seconds(r):
+        return "–" if r is None else figure(r["seconds"])
+
+    lines = []
+    for name in dict.fromkeys(r["variant"] for r in report["rows"] if r["backend"] == "truth"):
+        views = sorted({r["params"]["view_deg"] for r in report["rows"] if r["variant"] == name})
+        backend = "nodes" if find("nodes", name, views[0]) else "osl"
+        measured = [find(backend, name, view)["metrics"] for view in views]
+        timing_view = 45.0 if 45.0 in views else views[0]
+        lines.append([name if backend == "nodes" else f"{name} (OSL)", " / ".join(f"{v:g}°" for v in views),
+                      " / ".join(figure(m["mask_iou"], 4) for m in measured),
+                      " / ".join(figure(m["normal_error_deg_p95"]) for m in measured),
+                      " / ".join(seconds(find(b, name, timing_view)) for b in ("nodes", "osl", "truth"))
+                      + f" ({timing_view:g}°)"])
+    return {"views": markdown_table(["pattern", "view", "mask IoU", "normal error p95 °",
+                                     "seconds nodes / OSL / meshes"], lines)}

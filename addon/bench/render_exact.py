@@ -10,7 +10,7 @@ a symmetric filter averages a linear UV back to the centre, so only u² shows th
 
 import numpy as np
 
-from . import row, timed
+from . import figure, markdown_table, row, timed
 
 ERROR_METRIC = "uv_error_max"
 RESOLUTION = None  # per row
@@ -72,3 +72,14 @@ def rows(quick):
                       {ERROR_METRIC: max(uv_error(uv, 2), u2_error(u2, 2)), "uv_linear_error_max": uv_error(uv, 2),
                        "nan_pixels": int(np.isnan(uv).any(-1).sum())},
                       seconds)
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:render-NAME``), from a report of this bench."""
+    rows = sorted(report["rows"], key=lambda r: (r["variant"] != "exact", r["params"]["resolution"]))
+    label = {"exact": "exact", "default-filter": "default filter (1.5 px)"}
+    lines = [[label.get(r["variant"], r["variant"]), f'{r["params"]["resolution"]}²', str(r["params"]["samples"]),
+              figure(r["metrics"]["uv_error_max"], 2), figure(r["metrics"]["uv_linear_error_max"], 2),
+              figure(r["seconds"])] for r in rows]
+    return {"filters": markdown_table(["variant", "resolution", "samples", "max error (UV, u²)",
+                                       "max error (UV alone)", "seconds"], lines)}

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from . import row, timed
+from . import figure, markdown_table, row, timed
 
 ERROR_METRIC = "rel_rmse"
 RESOLUTION = (48, 48)
@@ -301,3 +301,48 @@ def rows(quick):
         yield measured("blender", "principled-plain", {})
         params = _principled_material(obj, fitted=True)
         yield measured("blender", "principled-aniso-fitted", params)
+
+
+TABLE_SAMPLES = (3, 6, 9, 12, 24)  # the README's columns of N (every N is in the report)
+
+
+def _signed(text):
+    return text.replace("-", "−")
+
+
+def readme_tables(report):
+    """{name: markdown table} of the README (block ``bench:sps-NAME``), from a report of this bench:
+    the node group's rel_rmse per N, its fitted exponent, the Principled rows and the reference's own error."""
+    scenes = list(dict.fromkeys((r["params"]["shape"], r["params"]["lighting"]) for r in report["rows"]))
+
+    def find(scene, backend, variant, samples=None):
+        return next((r for r in report["rows"] if (r["params"]["shape"], r["params"]["lighting"]) == scene
+                     and r["backend"] == backend and r["variant"] == variant
+                     and (samples is None or r["params"].get("samples") == samples)), None)
+
+    def cells(scene, metric, exponent):
+        def cell(r, key=metric, text=lambda value: f"{value:.2f}"):
+            return "–" if r is None or key not in r["metrics"] else _signed(text(r["metrics"][key]))
+
+        return ([cell(find(scene, "nodes", "pbr", n)) for n in TABLE_SAMPLES]
+                + [cell(find(scene, "nodes", "rel_rmse-fit"), exponent),
+                   cell(find(scene, "blender", "principled-plain")),
+                   cell(find(scene, "blender", "principled-aniso-fitted")),
+                   cell(find(scene, "truth", "osl-reference-1080"), text=figure)])
+
+    def label(scene):
+        shape, lighting = scene
+        return f'{shape}, {lighting.replace("+environment", " + sky")}'
+
+    lines = []
+    for scene in scenes:
+        lines.append([label(scene)] + cells(scene, "rel_rmse", "exponent"))
+        if find(scene, "nodes", "pbr", TABLE_SAMPLES[0])["metrics"].get("noise_rel_rmse") is not None:
+            noise = cells(scene, "noise_rel_rmse", None)
+            noise[len(TABLE_SAMPLES)] = ""  # no fit of the noise
+            lines.append([f"sampling noise in that ({label(scene).split(', ')[1]})"] + noise)
+    for scene in scenes:
+        lines.append([f"4×4-pixel means, {label(scene)}"] + cells(scene, "rel_rmse_4px_blocks", "exponent_4px_blocks"))
+    header = (["rel_rmse"] + [f"N = {n}" for n in TABLE_SAMPLES]
+              + ["fitted exponent", "Principled", "Principled, fitted anisotropy", "reference's own error"])
+    return {"samples": markdown_table(header, lines)}
