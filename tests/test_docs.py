@@ -54,6 +54,15 @@ def test_make_bench_runs_every_bench_then_the_tables():
     assert "bumpkit docs" in recipe
 
 
+@pytest.mark.parametrize("technique", sorted(bench.TECHNIQUES))
+def test_every_bench_has_its_committed_report_and_plots(technique):
+    report = docs.BENCH_DIR / f"{technique}.json"
+    assert report.is_file(), f"no committed report {report.name}: run `make bench BENCHES={technique}`"
+    suffixes = getattr(bench.load(technique), "PLOTS", None) or {"": None}
+    for suffix in suffixes:
+        assert (docs.BENCH_DIR / f"{technique}{suffix}.png").is_file(), f"no plot {technique}{suffix}.png"
+
+
 def test_a_bench_block_naming_no_table_is_refused():
     with pytest.raises(ValueError, match="bench:pom-nothing"):
         docs.render_readme("<!-- bench:pom-nothing -->\n<!-- /bench -->\n")
