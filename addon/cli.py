@@ -10,6 +10,7 @@ exit status 1. Command modules import ``bpy`` only inside the commands that need
 
 import argparse
 import importlib
+import importlib.util
 import re
 import sys
 
@@ -22,6 +23,8 @@ COMMAND_MODULES = (
     ".normals_command",
     ".patterns_osl",
 )
+# Commands of a checkout only (benches, README tables): blender_manifest.toml leaves them out of the zip.
+DEVELOPMENT_COMMANDS = (".bench.command", ".docs")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -61,7 +64,14 @@ def build_parser():
         description="Bumpkit: bump-mapping material generators for Blender, from the command line.")
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
-        importlib.import_module(name, __package__).add_command(subparsers)
+        try:
+            module = importlib.import_module(name, __package__)
+        except ModuleNotFoundError as error:
+            missing = importlib.util.resolve_name(name, __package__)
+            if name in DEVELOPMENT_COMMANDS and (missing == error.name or missing.startswith(f"{error.name}.")):
+                continue  # the extension zip leaves the development commands out
+            raise
+        module.add_command(subparsers)
     return parser
 
 

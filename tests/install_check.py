@@ -64,6 +64,9 @@ package = sys.modules[MODULE]
 report["package_file"] = os.path.realpath(package.__file__)
 report["alias_while_enabled"] = sys.modules.get("bumpkit") is package
 report["exr_writer_has_openexr"] = importlib.import_module(MODULE + ".addon.exr").have_openexr()
+# `blender --command bumpkit` inside Blender: the commands the zip holds (no benches, no README tables)
+parser = importlib.import_module(MODULE + ".addon.cli").build_parser()
+report["cli_commands"] = sorted(next(a for a in parser._actions if a.choices and a.dest != "help").choices)
 enabled = snapshot()
 report["registered_while_enabled"] = diff(before, enabled)
 bpy.ops.preferences.addon_disable(module=MODULE)

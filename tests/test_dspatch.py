@@ -13,6 +13,8 @@ from dspatch_oracle import diamond_square_loops
 from bumpkit.addon.core import diamond_square as ds
 from bumpkit.addon.core import patchmap as pm
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def bake(size, seed=7, **options):
     return ds.diamond_square(size, np.random.default_rng(seed), **options)
@@ -343,15 +345,6 @@ def test_layout_addresses_patches_and_round_trips_through_the_header():
 def test_bad_layout_input_is_refused(options, message):
     with pytest.raises(ValueError, match=message):
         pm.make_layout(size=33, **options)
-
-
-def test_core_imports_no_bpy():
-    import subprocess
-    import sys
-
-    code = ("import sys; import bumpkit.addon.core.diamond_square, bumpkit.addon.core.patchmap; "
-            "assert 'bpy' not in sys.modules, 'bpy imported'")
-    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_bench_rows_have_the_metrics_of_the_issue():

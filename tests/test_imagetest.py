@@ -6,6 +6,8 @@ import pytest
 
 from imagetest import FAILURES, assert_image_close, image_stats, nonfinite_pixels
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def test_statistics_per_channel():
     expected = np.zeros((4, 4, 3))

@@ -8,6 +8,8 @@ import pytest
 from bumpkit.addon.core import intersect as X
 from bumpkit.addon.core import patterns as P
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def _inside_sphere(p, r):
     return np.linalg.norm(p, axis=-1) <= r

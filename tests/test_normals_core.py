@@ -8,6 +8,8 @@ import pytest
 
 from bumpkit.addon.core import normals
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 ALL = normals.SCHEMES
 
 

@@ -14,6 +14,8 @@ from bumpkit.addon.core import patterns as P
 from bumpkit.node_groups import patterns as NP
 from bumpkit.node_groups.graph import count_nodes
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 PRESETS = {"rivets": {"sphere"}, "perforated_sheet": {"hole_grid"}, "rounded_tiles": {"rounded_box"},
            "chain_mail": {"torus"}, "knurling": {"cylinder"}, "sine_and_holes": {"hole_grid", "sine_stripe"}}
 
@@ -219,6 +221,7 @@ def test_generated_osl_holds_only_what_the_pattern_uses():
         patterns_osl.generate("perforated_sheet", shadows=True)
 
 
+@pytest.mark.blender
 def test_node_group_builds_only_what_options_need():
     plain = count_nodes(NP.ensure_pattern_group("rivets", name="a"))
     shadowed = count_nodes(NP.ensure_pattern_group("rivets", shadows=True, name="b"))

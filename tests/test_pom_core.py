@@ -8,6 +8,8 @@ import pytest
 
 from bumpkit.addon.core import pom
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 def view_at(deg, azimuth_deg=30.0, count=1):
     t, a = math.radians(deg), math.radians(azimuth_deg)
     return np.tile([math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)], (count, 1)).astype(np.float32)
