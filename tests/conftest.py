@@ -8,14 +8,21 @@ Markers (declared in pytest.ini), and what keeps them honest:
   numpy tests; a test in it that needs Blender says ``@pytest.mark.blender`` (the nearer mark
   wins). While a ``numpy`` test runs, ``bpy.data``, ``bpy.context`` and ``bpy.ops`` are
   closed: touching them fails the test, so a test that needs a fresh file cannot skip it.
-- ``render``: the test renders, in this process or in a child process. Any test that starts a
-  render without the marker fails, so ``-m "not render"`` leaves out every test that renders.
-  Tests using the ``engine`` fixture are marked by it.
-- ``eevee`` and ``osl``: the same for renders with EEVEE and with Cycles' OSL shading system
-  (``osl`` is also put by hand on tests that compile OSL without rendering).
+- ``render``: the test renders, in this process or in a child process. conftest marks the
+  tests that call a render function (``render``, ``render_to_file``, ... found in the source
+  of the test and of the module's functions it calls) and the tests of both engines; any other
+  test that starts a render fails, in every run, so ``-m "not render"`` runs no render.
+- ``eevee`` and ``osl``: renders with EEVEE and with Cycles' OSL shading system. The
+  ``engine`` fixture marks its EEVEE half; a test that renders with either unmarked fails in a
+  run whose ``-m`` leaves the marker out (``osl`` also goes by hand on tests that compile OSL
+  without rendering).
 - ``slow``: set by hand on tests that take more than a few seconds without rendering.
+
+Renders are seen by a render_pre handler, here and in child processes (``render_probe/``).
 """
 
+import ast
+import functools
 import importlib.util
 import os
 import sys
@@ -28,6 +35,7 @@ os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
 import bpy  # noqa: E402
 import pytest  # noqa: E402
+from _pytest.mark.expression import Expression  # noqa: E402  (what -m uses)
 
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(TESTS))  # tests' own helpers (imagetest, …)
@@ -66,10 +74,91 @@ def pytest_configure(config):
     config.add_cleanup(lambda: probe.unlink(missing_ok=True))
 
 
+# Calls that start a render: the driver's render functions and Blender's operator.
+RENDER_CALLS = {"render", "render_to_file", "render_file", "render_batch", "run_job"}
+
+
+def _bumpkit_imports(tree, package):
+    """{local name: module} of a module's imports from Bumpkit; ``from a import b`` gives a.b,
+    which names a submodule or a function of a."""
+    names = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) if node.level \
+                else node.module
+            names.update({alias.asname or alias.name: f"{base}.{alias.name}" for alias in node.names})
+        elif isinstance(node, ast.Import):
+            names.update({alias.asname: alias.name for alias in node.names if alias.asname})
+    return {name: module for name, module in names.items() if module.startswith("bumpkit.")}
+
+
+def _source(module):
+    """A Bumpkit module's file and package, or None for a name that is not a module."""
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not (spec.origin or "").endswith(".py"):
+        return None
+    return spec.origin, module if spec.submodule_search_locations else module.rpartition(".")[0]
+
+
+def _calls_render(module, function):
+    """Whether ``module.function`` renders; ``module`` may also be ``package.function``."""
+    source = _source(module) or _source(module.rpartition(".")[0])
+    if source is None:
+        return False
+    if _source(module) is None:  # module was package.function
+        function = module.rpartition(".")[2]
+    return function in rendering_functions(*source)
+
+
+_being_read = set()
+
+
+@functools.cache
+def rendering_functions(path, package=""):
+    """Names of the functions in a module that call a render function, directly, through other
+    functions of the module or through functions of the Bumpkit modules it imports."""
+    if path in _being_read:  # an import cycle: what the first reading finds
+        return frozenset()
+    _being_read.add(path)
+    tree = ast.parse(Path(path).read_text(), filename=str(path))
+    imports = _bumpkit_imports(tree, package)
+    called, rendering = {}, set()
+    for node in ast.walk(tree):
+        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        names = called.setdefault(node.name, set())
+        for call in (c for c in ast.walk(node) if isinstance(c, ast.Call)):
+            target = call.func
+            if isinstance(target, ast.Attribute):
+                names.add(target.attr)
+                owner = imports.get(getattr(target.value, "id", None))
+                if owner and _calls_render(owner, target.attr):
+                    rendering.add(node.name)
+            elif isinstance(target, ast.Name):
+                names.add(target.id)
+                if target.id in imports and _calls_render(imports[target.id], target.id):
+                    rendering.add(node.name)
+    rendering |= {name for name, names in called.items() if names & RENDER_CALLS}
+    while grown := {name for name, names in called.items() if names & rendering} - rendering:
+        rendering |= grown
+    _being_read.discard(path)
+    return frozenset(rendering)
+
+
 def pytest_collection_modifyitems(items):
+    """Mark render the tests that call a render function (seen in the source) and the tests of
+    both engines; osl and eevee the tests whose name or parameters say so. The check in
+    fresh_file catches what these miss."""
     for item in items:
-        if "engine" in getattr(item, "fixturenames", ()):
+        function = getattr(item, "originalname", item.name)
+        if "engine" in getattr(item, "fixturenames", ()) or function in rendering_functions(str(item.path)):
             item.add_marker(pytest.mark.render)
+        for backend in ("osl", "eevee"):  # test_osl_matches_numpy, test_x[eevee], test_y[osl-cycles]
+            if backend in item.name.lower():
+                item.add_marker(backend)
 
 
 def needs_blender(item):
@@ -106,16 +195,20 @@ def closed_bpy():
 
 
 def unmarked_renders(item, probe):
-    """What the test rendered that its markers do not declare, as sentences."""
-    lines = probe.read_text().split("\n")
-    renders = [line.split() for line in lines if line]
-    problems = []
-    if renders and item.get_closest_marker("render") is None:
-        problems.append(f"it rendered {len(renders)} time(s): mark it render")
-    if any(engine.startswith("BLENDER_EEVEE") for engine, _ in renders) and item.get_closest_marker("eevee") is None:
-        problems.append("it rendered with EEVEE: mark it eevee")
-    if any(osl == "1" for _, osl in renders) and item.get_closest_marker("osl") is None:
-        problems.append("it rendered with OSL: mark it osl")
+    """What the test rendered that its markers do not declare, as sentences: a render without
+    the render marker always; one with EEVEE or OSL when this run's -m leaves those out."""
+    renders = [line.split() for line in probe.read_text().splitlines() if line]
+    did = {"render"} if renders else set()
+    did |= {"eevee" for engine, _ in renders if engine.startswith("BLENDER_EEVEE")}
+    did |= {"osl" for _, osl in renders if osl == "1"}
+    marked = {mark.name for mark in item.iter_markers()}
+    problems = [f"it rendered {len(renders)} time(s): mark it render"] if "render" in did - marked else []
+    markexpr = item.config.option.markexpr
+    if markexpr:
+        selects = Expression.compile(markexpr).evaluate
+        problems += [f"it rendered with {name}, which -m {markexpr!r} leaves out: mark it {name}"
+                     for name in sorted(did - marked - {"render"})
+                     if not selects(lambda mark, **_: mark in marked | {name})]
     return problems
 
 

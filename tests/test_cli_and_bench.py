@@ -39,6 +39,7 @@ def test_blender_command_handler_returns_exit_codes(capsys):
     assert cli.blender_command(["no-such-command"]) == 2
 
 
+@pytest.mark.render
 def test_bench_writes_report_and_plot(tmp_path):
     out = tmp_path / "render.json"
     run = run_cli("bench", "render", "--quick", "--out", str(out))
@@ -165,7 +166,8 @@ def limit_file_size():
     resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 
 
-@pytest.mark.parametrize("command", ["bake-patchmap", "bake-normals", "render"])
+@pytest.mark.parametrize("command", ["bake-patchmap", "bake-normals",
+                                     pytest.param("render", marks=pytest.mark.render)])
 def test_a_full_disk_is_one_line_and_keeps_the_old_file(tmp_path, command):
     height, scene = write_inputs(tmp_path)
     out = tmp_path / "out.exr"

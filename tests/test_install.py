@@ -23,14 +23,30 @@ def package(tmp_path_factory):
     return zip_path
 
 
-def test_zip_holds_only_the_extension(package):
-    names = zipfile.ZipFile(package).namelist()
-    assert {"blender_manifest.toml", "__init__.py", "addon/__init__.py", "node_groups/graph.py"} <= set(names)
-    wheels = [n for n in names if n.startswith("wheels/")]
+# What runs inside Blender, and what of it only a checkout uses (benches, README tables, the
+# PNG writer of the tests and benches): blender_manifest.toml's [build] leaves those out.
+SHIPPED = ("__init__.py", "__main__.py", "blender_manifest.toml", "addon", "node_groups", "osl")
+CHECKOUT_ONLY = ("addon/bench/", "addon/docs.py", "addon/pngio.py")
+
+
+def shipped_files():
+    """The files of the checkout the zip must hold, as zip names."""
+    files = set()
+    for part in SHIPPED:
+        path = ROOT / part
+        found = [path] if path.is_file() else [p for p in path.rglob("*") if p.is_file()]
+        files |= {p.relative_to(ROOT).as_posix() for p in found}
+    return {name for name in files if "__pycache__/" not in name and not name.startswith(CHECKOUT_ONLY)}
+
+
+def test_zip_holds_exactly_what_runs_inside_blender(package):
+    names = set(zipfile.ZipFile(package).namelist())
+    wheels = {n for n in names if n.startswith("wheels/")}
     assert len(wheels) == 6 and all("openexr" in w for w in wheels)
-    assert not any("numpy" in n for n in names)
-    for excluded in ("tests/", "examples/", ".venv", ".git/", "__pycache__", "Makefile", "pyproject.toml", ".ci/"):
-        assert not any(excluded in n for n in names), excluded
+    expected = shipped_files()
+    assert "node_groups/assets/bumpkit_node_groups.blend" in expected and "addon/core/pom.py" in expected
+    assert names - wheels == expected, {"unexpected": sorted(names - wheels - expected),
+                                        "missing": sorted(expected - names)}
 
 
 def test_installs_enables_and_disables_cleanly(package, tmp_path):
@@ -44,6 +60,9 @@ def test_installs_enables_and_disables_cleanly(package, tmp_path):
     assert report["package_file"].startswith(str(tmp_path / "user"))  # bl_ext.user_default.bumpkit
     assert report["openexr_bundled"], report["openexr_file"]
     assert report["exr_writer_has_openexr"]
+    # the command line inside Blender lacks only the checkout's commands, whose modules are not shipped
+    assert {"render", "bake-patchmap", "bake-normals", "pattern", "build-assets"} <= set(report["cli_commands"])
+    assert not {"bench", "docs"} & set(report["cli_commands"])
     assert report["alias_while_enabled"] and not report["alias_after_disable"]  # `from bumpkit import render`
     assert report["enabled_again"] and report["same_as_first_enable"] and report["disabled"]
     assert report["left_after_first_disable"] == [] and report["left_after_second_disable"] == []

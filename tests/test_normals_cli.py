@@ -93,6 +93,7 @@ def test_existing_output_and_missing_input_are_refused_before_work(tmp_path, cap
     assert out.read_bytes() == b"keep"
 
 
+@pytest.mark.render
 def test_bench_quick_rows(tmp_path, capsys):
     out = tmp_path / "normals.json"
     assert cli.main(["bench", "normals", "--quick", "--out", str(out)]) == 0

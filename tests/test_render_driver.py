@@ -122,6 +122,7 @@ render.camera_ortho(scale=2.0)
 """
 
 
+@pytest.mark.render
 def test_cli_exact_render_matches_analytic_uv(tmp_path):
     """Acceptance: `python -m bumpkit render --exact` of an orthographic UV plane, to 1e-6."""
     scene = _scene_script(tmp_path, "uv.py", UV_SCENE)
@@ -241,6 +242,7 @@ def test_a_failed_render_keeps_the_last_good_image(tmp_path):
     assert out.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["uv.exr", "uv.py"]
 
 
+@pytest.mark.render
 def test_blender_command_renders_with_the_running_blender(tmp_path):
     """``blender --command bumpkit render``: inside Blender, ``sys.executable`` is its bundled
     Python without bpy, so the workers must run ``bpy.app.binary_path``. The pip module leaves
