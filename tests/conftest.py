@@ -16,7 +16,8 @@ Markers (declared in pytest.ini), and what keeps them honest:
   ``engine`` fixture marks its EEVEE half; a test that renders with either unmarked fails in a
   run whose ``-m`` leaves the marker out (``osl`` also goes by hand on tests that compile OSL
   without rendering).
-- ``slow``: set by hand on tests that take more than a few seconds without rendering.
+- ``slow``: set by hand on tests that take more than a few seconds without rendering; the
+  summary names the unmarked tests that took longer than SLOW_SECONDS.
 
 Renders are seen by a render_pre handler, here and in child processes (``render_probe/``).
 """
@@ -56,6 +57,20 @@ def pytest_unconfigure(config):
 
     if bpy.app.version < (5, 0, 0) and hasattr(config, "_bumpkit_exit_status"):
         exit_bpy_module(config._bumpkit_exit_status)
+
+
+SLOW_SECONDS = 5.0  # a test that takes longer without rendering should be marked slow
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Name the tests that took long but are marked neither slow nor render."""
+    unmarked = [report for report in terminalreporter.getreports("passed") + terminalreporter.getreports("failed")
+                if report.when == "call" and report.duration > SLOW_SECONDS
+                and not {"slow", "render"} & set(report.keywords)]
+    if unmarked:
+        terminalreporter.section("tests to mark slow")
+        for report in unmarked:
+            terminalreporter.write_line(f"{report.duration:.1f} s  {report.nodeid}")
 
 
 def pytest_configure(config):

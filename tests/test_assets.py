@@ -4,24 +4,15 @@
 import bpy
 import pytest
 
-import bumpkit
 from bumpkit.addon import assets
+from bumpkit.addon.compat import new_material
 from bumpkit.addon.ui import add_menu
 from bumpkit.node_groups import catalog
 from uilayout import Layout
 
 
-@pytest.fixture
-def addon():
-    bumpkit.register()
-    yield
-    bumpkit.unregister()
-
-
 def test_every_catalog_asset_builds_and_adds_to_a_material(addon):
-    material = bpy.data.materials.new("M")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
+    material = new_material("M")
     for asset in catalog.ASSETS:
         node = add_menu.add_group_node(material.node_tree, asset.key)
         assert node.node_tree is not None and len(node.node_tree.nodes) > 3, asset.key

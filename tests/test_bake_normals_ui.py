@@ -6,19 +6,11 @@ import bpy
 import numpy as np
 import pytest
 
-import bumpkit
 from bumpkit.addon.core import normals
 from bumpkit.addon.exr import read_exr, write_exr
 from bumpkit.addon.images import float_image
 from bumpkit.addon.tags import TAG
 from bumpkit.addon.ui import bake_patchmap
-
-
-@pytest.fixture
-def addon():
-    bumpkit.register()
-    yield
-    bumpkit.unregister()
 
 
 def ramp(height=12, width=16):

@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from bumpkit import render
+from bumpkit.addon.compat import new_material
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.osl_support import osl_source, script_node
 from bumpkit.node_groups.brick import KEYWORDS, PARAMS, brick_group, brick_node
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import assert_image_close, nonfinite_pixels
+from scenes import plane_grid
 
 F = np.float32
 HALF_ULP = 2.0**-11 + 2e-6  # EEVEE's half-float passes: one float16 ulp for values below 1
@@ -81,13 +83,9 @@ def _case_scene(cases, *, osl=False):
     attributes = _packed_attributes(tree)
     for param in PARAMS:
         tree.links.new(attributes[KEYWORDS[param.name]], node.inputs[sockets[param.name]])
-    for index, case in enumerate(cases):
-        column, row = index % columns, index // columns
-        plane = render.uv_plane(size=1.0, name=f"case{index}",
-                                location=(column - (columns - 1) / 2, (rows - 1) / 2 - row, 0.0))
-        plane.data.materials.append(material)
+    planes = plane_grid([f"case{index}" for index in range(len(cases))], columns=columns, material=material)
+    for plane, case in zip(planes, cases):
         _set_attributes(plane, case)
-    render.camera_ortho(scale=float(columns))
     return tree, emission, uv, node, names, (columns * SIDE, rows * SIDE)
 
 
@@ -424,9 +422,7 @@ def test_group_reuse_rebuild_and_height_source_interface():
     assert (outputs[0].name, outputs[0].socket_type) == ("Height", "NodeSocketFloat")
     assert [s.name for s in outputs] == ["Height", "Color", "ID", "Local UV", "Mask"]
     assert next(s for s in inputs if s.name == "Bricks X").default_value == 6
-    material = bpy.data.materials.new("User")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
+    material = new_material("User")
     node = brick_node(material.node_tree, group)
     rebuilt = brick_group(bricks_x=7)
     assert rebuilt.name == "Bumpkit Brick" and node.node_tree == rebuilt and len(bpy.data.node_groups) == 1
@@ -502,12 +498,10 @@ def test_mask_agrees_with_blenders_brick_texture(engine):
     tree.links.new(mapping.outputs["Vector"], theirs.inputs["Vector"])
     render.aov_output(tree, ours.outputs["Mask"], "ours")
     render.aov_output(tree, theirs.outputs["Fac"], "mortar")
-    for index, case in enumerate(BLENDER_CASES):
-        plane = render.uv_plane(size=1.0, name=f"case{index}", location=(index - 1.0, 0.0, 0.0))
-        plane.data.materials.append(material)
+    planes = plane_grid([f"case{index}" for index in range(len(BLENDER_CASES))], material=material)
+    for plane, case in zip(planes, BLENDER_CASES):
         for key, value in case.items():
             plane[f"bk_{key}"] = float(value)
-    render.camera_ortho(scale=3.0)
     result = render.render(aovs={"ours": "VALUE", "mortar": "VALUE"}, engine=engine, resolution=(3 * 64, 64))
     ours_mask, blender_mask = result.aovs["ours"], 1.0 - result.aovs["mortar"]
     for index, case in enumerate(BLENDER_CASES):

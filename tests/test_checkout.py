@@ -6,9 +6,12 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 
+@pytest.mark.slow  # a test run in a child process
 def test_the_suite_runs_from_a_folder_named_bumpkit_main(tmp_path):
     checkout = tmp_path / "bumpkit-main"
     checkout.mkdir()

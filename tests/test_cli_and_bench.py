@@ -78,6 +78,7 @@ def loaded_modules(*args, timeout=300):
     return run.returncode, rest, modules
 
 
+@pytest.mark.slow  # a child process per command
 def test_help_and_numpy_bakes_do_not_load_blender(tmp_path):
     """bpy costs seconds and hundreds of MB: only the commands that need Blender load it."""
     status, _, modules = loaded_modules("--help")

@@ -13,6 +13,7 @@ from bumpkit.addon import generators as gen
 from bumpkit.addon.tags import tag
 from bumpkit.node_groups.graph import Param, ensure_group
 from bumpkit.node_groups.lights import drive_light_direction, driving_light
+from conftest import registered_addon
 
 
 def build_tint(material, values, backend, light):
@@ -41,10 +42,10 @@ TINT = gen.Generator(
 
 @pytest.fixture
 def addon():
+    """Bumpkit registered with the test generator added."""
     gen.register_generator(TINT)
-    bumpkit.register()
-    yield
-    bumpkit.unregister()
+    with registered_addon():
+        yield
     gen.unregister_generator(TINT.key)
 
 

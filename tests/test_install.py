@@ -11,6 +11,8 @@ import pytest
 
 from conftest import BLENDER, ROOT
 
+pytestmark = pytest.mark.slow  # builds the package and installs it in a child process
+
 
 @pytest.fixture(scope="module")
 def package(tmp_path_factory):

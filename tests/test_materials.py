@@ -7,18 +7,11 @@ import bpy
 import numpy as np
 import pytest
 
-import bumpkit
 from bumpkit import render
 from bumpkit.addon import generators as gen
 from bumpkit.node_groups import materials
 from imagetest import nonfinite_pixels
-
-
-@pytest.fixture
-def addon():
-    bumpkit.register()
-    yield
-    bumpkit.unregister()
+from scenes import plane_grid
 
 
 def lit_plane():
@@ -129,11 +122,9 @@ def test_a_saved_file_with_every_generator_renders_the_same_after_reload(addon, 
     keys = [g.key for g in gen.generators()]
     assert sorted(FAST) == sorted(keys)
     sun = render.sun((0.3, 0.4, -1.0), strength=3.0)
-    for index, key in enumerate(keys):
-        plane = render.uv_plane(size=1.0, name=key, location=(index - (len(keys) - 1) / 2, 0.0, 0.0))
+    for plane, key in zip(plane_grid(keys, view_deg=30.0, azimuth_deg=-90.0), keys):
         gen.apply([plane], key, FAST[key], backend="NODES", light=sun)
     render.world_color((0.2, 0.2, 0.22))
-    render.camera_ortho(scale=len(keys), view_deg=30.0, azimuth_deg=-90.0)
     options = dict(exact=True, resolution=(8 * len(keys), 8))
     before = render.render(**options).combined
     assert "out of SVM stack" not in capfd.readouterr().out  # Cycles replaces such a shader by black

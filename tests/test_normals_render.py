@@ -14,9 +14,11 @@ import pytest
 
 from bumpkit import render
 from bumpkit.addon import exr, osl_support
+from bumpkit.addon.compat import new_material
 from bumpkit.addon.core import normals
 from bumpkit.node_groups import normals as nodes
 from bumpkit.node_groups.graph import Graph, add_socket, count_nodes, ensure_group
+from scenes import plane_grid
 
 SIZE = 16
 STRENGTH = 0.1  # UV units: h = 1 stands 1.6 texels tall
@@ -152,13 +154,12 @@ def osl_planes(cases, size):
     A case is ``make(tree)`` → a script node with "UV" input and "Normal" output.
     """
     count = len(cases)
-    for index, make in enumerate(cases):
-        plane = render.uv_plane(size=2.0, name=f"Plane{index}", location=(2.0 * index - (count - 1), 0.0, 0.0))
+    planes = plane_grid([f"Plane{index}" for index in range(count)], size=2.0)
+    for index, (plane, make) in enumerate(zip(planes, cases)):
         _, tree, emission = render.emission_material(f"Case{index}", obj=plane)
         node = make(tree)
         tree.links.new(tree.nodes.new("ShaderNodeTexCoord").outputs["UV"], node.inputs["UV"])
         tree.links.new(node.outputs["Normal"], emission.inputs["Color"])
-    render.camera_ortho(scale=2.0 * count)
     result = render.render(resolution=(size * count, size), osl=True)
     return [result.rgb[:, i * size:(i + 1) * size] for i in range(count)]
 
@@ -307,9 +308,7 @@ def test_nodes_built_follow_the_scheme_and_groups_are_reused():
     assert unit == {2: 3, 4: 5, 8: 11, "central": 1, "sobel": 1}
 
     first = nodes.ensure_normal_group(source, scheme=4)
-    material = bpy.data.materials.new("User")
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
+    material = new_material("User")
     material.node_tree.nodes.new("ShaderNodeGroup").node_tree = first
     before = len(bpy.data.node_groups)
     assert nodes.ensure_normal_group(source, scheme=4) == first and len(bpy.data.node_groups) == before
@@ -350,15 +349,8 @@ def test_world_normal_output_follows_rotation_and_mirrored_uvs(engine):
     World = tangent on the first; (−y, x, z) on the turned one; (−x, y, z) on the mirrored one
     (the UV map's tangent sign at work)."""
     group = nodes.ensure_normal_group(procedural_height_group(), scheme=4, world=True)
-    material = None
-    planes = []
-    for index in range(3):
-        plane = render.uv_plane(size=2.0, name=f"Plane{index}", location=(2.0 * index - 2.0, 0.0, 0.0))
-        if material is None:
-            material, tree, _ = render.emission_material(obj=plane)
-        else:
-            plane.data.materials.append(material)
-        planes.append(plane)
+    material, tree, _ = render.emission_material()
+    planes = plane_grid([f"Plane{index}" for index in range(3)], size=2.0, material=material)
     planes[1].rotation_euler = (0.0, 0.0, math.pi / 2)
     uv = planes[2].data.uv_layers[0].data
     coords = np.empty(len(uv) * 2, np.float32)
@@ -369,7 +361,6 @@ def test_world_normal_output_follows_rotation_and_mirrored_uvs(engine):
                       **{"Strength": 0.04, "Texel U": 0.01, "Texel V": 0.02})
     render.aov_output(tree, node.outputs["Normal"], "t")
     render.aov_output(tree, node.outputs["World Normal"], "w")
-    render.camera_ortho(scale=6.0)
     result = render.render(aovs={"t": "COLOR", "w": "COLOR"}, resolution=(48, 16), engine=engine)
     t, w = result.aovs["t"], result.aovs["w"]
     turned = [lambda n: n, lambda n: np.stack([-n[..., 1], n[..., 0], n[..., 2]], -1),

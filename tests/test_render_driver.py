@@ -14,6 +14,7 @@ from mathutils import Vector
 
 from bumpkit import render
 from bumpkit.addon.bench.render_exact import _uv_plane_scene, u2_error
+from bumpkit.addon.compat import new_material
 from bumpkit.addon.exr import read_render_passes
 from conftest import ROOT
 from imagetest import assert_image_close, nonfinite_pixels
@@ -305,10 +306,8 @@ def test_blend_file_renders_without_unused_bumpkit_data(tmp_path):
     # an OSL text no script node uses (texts are saved: Blender gives them a fake user), and a
     # Bumpkit group used only by a material nothing uses (kept alive by the material's fake user)
     tag(bpy.data.texts.new("unused.osl"), "osl")
-    orphan = bpy.data.materials.new("Unused")
+    orphan = new_material("Unused")
     orphan.use_fake_user = True
-    if bpy.app.version < (5, 0, 0):
-        orphan.use_nodes = True
     orphan.node_tree.nodes.new("ShaderNodeGroup").node_tree = ensure_group("Kept Group", {"n": 1}, lambda t: None)
     # a baked image the artist keeps with Fake User: the driver's copy leaves it out, the file keeps it
     tag(bpy.data.images.new("kept bake", 4, 4, float_buffer=True), "patchmap").use_fake_user = True
