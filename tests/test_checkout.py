@@ -10,6 +10,8 @@ import pytest
 
 from conftest import ROOT
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 @pytest.mark.slow  # a test run in a child process
 def test_the_suite_runs_from_a_folder_named_bumpkit_main(tmp_path):

@@ -10,6 +10,8 @@ import pytest
 
 from bumpkit.addon import bench, cli
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def run_cli(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "bumpkit", *args], capture_output=True, text=True, timeout=timeout)

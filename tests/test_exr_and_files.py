@@ -10,6 +10,8 @@ import pytest
 from bumpkit.addon import exr
 from bumpkit.addon.files import atomic_output, check_output_path
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def test_round_trip_float32_and_half_with_attributes(tmp_path):
     rng = np.random.default_rng(3)
@@ -45,6 +47,7 @@ def test_failed_write_keeps_the_old_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["keep.exr"]
 
 
+@pytest.mark.blender
 def test_blender_fallback_writer_when_openexr_is_missing(tmp_path, monkeypatch, caplog):
     """Inside a Blender without OpenEXR the bake still writes, with Blender's writer and a note."""
     values = np.linspace(0, 1, 12, dtype=np.float32).reshape(3, 4)

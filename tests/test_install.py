@@ -11,7 +11,8 @@ import pytest
 
 from conftest import BLENDER, ROOT
 
-pytestmark = pytest.mark.slow  # builds the package and installs it in a child process
+# no Blender file (see conftest); slow: builds the package and installs it in a child process
+pytestmark = [pytest.mark.numpy, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")

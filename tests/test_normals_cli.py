@@ -11,6 +11,8 @@ from bumpkit.addon import cli, exr
 from bumpkit.addon.bench import normals as bench_normals
 from bumpkit.addon.core import normals
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def height(size=20):
     rng = np.random.default_rng(5)
@@ -39,6 +41,7 @@ def test_bake_writes_the_numpy_normal_map(tmp_path, capsys):
     assert np.allclose(exr.read_exr(out)[0]["RGB"], expected, atol=1e-7)
 
 
+@pytest.mark.blender
 def test_bake_reads_rgb_exr_and_16_bit_png(tmp_path, capsys):
     h = height(12)
     rgb = tmp_path / "rgb.exr"

@@ -19,6 +19,8 @@ from bumpkit.addon.core import normals
 from bumpkit.addon.core import patchmap as pm
 from bumpkit.addon.exr import read_exr
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def bake_cli(*args):
     """Run ``bumpkit bake-patchmap`` in process; (status, stdout, stderr)."""
@@ -309,6 +311,7 @@ def test_progress_on_stderr_only_for_long_bakes(tmp_path):
     assert quiet.getvalue() == ""  # a bake under a second prints nothing
 
 
+@pytest.mark.blender
 @pytest.mark.parametrize("half", [False, True])
 def test_blender_loads_the_exr_as_float_image_with_the_same_values(tmp_path, half):
     out = tmp_path / "p.exr"
