@@ -22,6 +22,7 @@ from bumpkit.addon.core import normals as core_normals
 from bumpkit.addon.core import pom as core
 from bumpkit.node_groups import pom as builder
 from bumpkit.addon import osl_support
+from scenes import plane_grid
 
 VIEWS = (0.0, 45.0, 70.0, 85.0)
 TILE = 32            # pixels per plane
@@ -335,15 +336,14 @@ def test_self_shadow_follows_a_sun_and_a_point_light(engine):
     point.location = tuple(point_position)
     group = builder.ensure_pom_group(builder.demo_height_group(), name="POM lit", max_steps=8, refinement="pom",
                                      shadow_steps=steps)
-    for p, light in enumerate((render.sun(tuple(sun_rays)), point)):
-        material, tree, emission = render.emission_material(f"lit {p}")
+    planes = plane_grid(["Sun lit", "Point lit"])
+    for p, (plane, light) in enumerate(zip(planes, (render.sun(tuple(sun_rays)), point))):
+        material, tree, emission = render.emission_material(f"lit {p}", obj=plane)
         node = builder.pom_node(tree, group)
         node.inputs["Depth"].default_value = depth
         drive_light_direction(node.inputs["Light Direction"], light)
         tree.links.new(node.outputs["Shadow"], emission.inputs["Color"])
-        render.uv_plane(1.0, location=(p - 0.5, 0.0, 0.0)).data.materials.append(material)
     bpy.context.scene.frame_set(1)  # drivers evaluate on a frame change
-    render.camera_ortho(2.0)
     shadow = render.render(resolution=(2 * size, size), engine=engine).rgb[..., 0]
     u = (np.arange(size) + 0.5) / size
     uv = np.stack(np.meshgrid(u, u[::-1]), -1).reshape(-1, 2).astype(np.float32)
