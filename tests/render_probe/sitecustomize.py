@@ -7,6 +7,7 @@ conftest can fail a test that renders in a subprocess without the ``render`` mar
 """
 
 import importlib.abc
+import importlib.machinery
 import importlib.util
 import os
 import sys
@@ -39,5 +40,16 @@ class _AfterBpyImport(importlib.abc.MetaPathFinder):
         return spec
 
 
-if PROBE:
-    sys.meta_path.insert(0, _AfterBpyImport())
+def _run_the_next_sitecustomize():
+    """This file hides any other sitecustomize (a distribution's) from the children: run it
+    (not another copy of this one, as a test run in a child process puts its own on the path)."""
+    path = [entry for entry in sys.path if os.path.basename(os.path.abspath(entry or ".")) != "render_probe"]
+    spec = importlib.machinery.PathFinder.find_spec("sitecustomize", path)
+    if spec is not None:
+        spec.loader.exec_module(importlib.util.module_from_spec(spec))
+
+
+if __name__ == "sitecustomize":  # a child's start-up; conftest only borrows record_render
+    if PROBE:
+        sys.meta_path.insert(0, _AfterBpyImport())
+    _run_the_next_sitecustomize()
