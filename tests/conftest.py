@@ -6,8 +6,9 @@ Markers (declared in pytest.ini), and what keeps them honest:
 - ``numpy``: the test needs no Blender file, so it skips the reset to an empty file (the
   reset costs about 0.2 s a test). Put ``pytestmark = pytest.mark.numpy`` in a module of
   numpy tests; a test in it that needs Blender says ``@pytest.mark.blender`` (the nearer mark
-  wins). While a ``numpy`` test runs, ``bpy.data``, ``bpy.context`` and ``bpy.ops`` are
-  closed: touching them fails the test, so a test that needs a fresh file cannot skip it.
+  wins; ``render`` counts as ``blender``). While a ``numpy`` test runs, ``bpy.data``,
+  ``bpy.context`` and ``bpy.ops`` are closed: touching them fails the test, so a test that
+  needs a fresh file cannot skip it.
 - ``render``: the test renders, in this process or in a child process. conftest marks the
   tests that call a render function (``render``, ``render_to_file``, ... found in the source
   of the test and of the module's functions it calls) and the tests of both engines; any other
@@ -177,9 +178,10 @@ def pytest_collection_modifyitems(items):
 
 
 def needs_blender(item):
-    """False for a test marked ``numpy``, unless a nearer ``blender`` mark says otherwise."""
-    nearest = next((m.name for m in item.iter_markers() if m.name in ("numpy", "blender")), "blender")
-    return nearest == "blender"
+    """False for a test marked ``numpy``, unless a nearer ``blender`` mark says otherwise or the
+    test renders."""
+    nearest = next((m.name for m in item.iter_markers() if m.name in ("numpy", "blender", "render")), "blender")
+    return nearest != "numpy"
 
 
 class ClosedInNumpyTests:
