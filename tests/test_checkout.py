@@ -6,9 +6,14 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
 
+
+@pytest.mark.slow  # a test run in a child process
 def test_the_suite_runs_from_a_folder_named_bumpkit_main(tmp_path):
     checkout = tmp_path / "bumpkit-main"
     checkout.mkdir()
