@@ -82,9 +82,26 @@ report["alias_after_disable"] = "bumpkit" in sys.modules
 
 def restart():
     """What a new session sees: the saved preferences read back, every add-on disabled and enabled
-    again around that (the add-on's module state does not carry its own memory over)."""
+    again around that (the add-on's module state does not carry its own memory over).
+
+    The 4.2 bpy module crashes in ``wm.read_userpref`` (even on factory preferences), so there
+    the read-back is played out: the add-on goes off, the library entries saved a moment ago come
+    back as the preferences file would bring them, and the add-on goes on again, finding its
+    library already listed, as in a new session."""
     bpy.ops.wm.save_userpref()
-    bpy.ops.wm.read_userpref()
+    if bpy.app.version >= (5, 0, 0):
+        bpy.ops.wm.read_userpref()
+        return
+    saved = [(lib.name, lib.path) for lib in bpy.context.preferences.filepaths.asset_libraries]
+    enabled = MODULE in bpy.context.preferences.addons
+    if enabled:
+        bpy.ops.preferences.addon_disable(module=MODULE)
+    listed = {lib.path for lib in bpy.context.preferences.filepaths.asset_libraries}
+    for name, path in saved:
+        if path not in listed:
+            bpy.context.preferences.filepaths.asset_libraries.new(name=name, directory=path)
+    if enabled:
+        bpy.ops.preferences.addon_enable(module=MODULE)
 
 
 def libraries():
