@@ -54,6 +54,8 @@ def assert_flat_render(path, colour):
     np.testing.assert_array_equal(combined, expected)
 
 
+@pytest.mark.render  # the scenes render in openjd's task processes
+@pytest.mark.slow
 def test_three_scenes_render_end_to_end_through_openjd_with_a_blender_binary(tmp_path):
     """The job parameter Blender set at run time: each task renders with that binary.
 
@@ -87,6 +89,8 @@ def test_three_scenes_render_end_to_end_through_openjd_with_a_blender_binary(tmp
     assert (bundle / "output" / "outputs.txt").read_text().split() == ["red.exr", "green.exr", "blue.exr"]
 
 
+@pytest.mark.render  # the scenes render in openjd's task processes
+@pytest.mark.slow
 def test_failing_scenes_fail_alone_and_a_rerun_of_them_completes_the_job(tmp_path):
     good = flat_scene(tmp_path, "good", COLOURS["green"])
     broken = flat_scene(tmp_path, "broken", fails="the broken scene")
