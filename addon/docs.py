@@ -1,16 +1,25 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The README's generator tables, made from the generators' own option definitions.
+"""The README's generated tables: generator options from their definitions, bench figures
+from the committed bench reports.
 
-A table stands between ``<!-- options:KEY -->`` and ``<!-- /options -->`` in README.md;
+An options table stands between ``<!-- options:KEY -->`` and ``<!-- /options -->`` in
+README.md, a bench table between ``<!-- bench:TECHNIQUE-NAME -->`` and ``<!-- /bench -->``
+(made by the technique's ``readme_tables(report)`` from ``bench/TECHNIQUE.json``).
 ``python -m bumpkit docs`` rewrites them, ``--check`` fails when one is out of date (a test
-runs that check, so the README cannot drift from the code).
+runs that check, so the README cannot drift from the code or from the measured figures). Both
+also fail when the text after a section's bench tables cites a decimal figure none of them shows.
+A new bench adds its ``readme_tables`` and its blocks; nothing here changes.
 """
+
+import json
 
 import re
 from pathlib import Path
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 _BLOCK = re.compile(r"(<!-- options:(\w+) -->\n).*?(<!-- /options -->)", re.DOTALL)
+_BENCH_BLOCK = re.compile(r"(<!-- bench:(\w+)-([\w-]+) -->\n).*?(<!-- /bench -->)", re.DOTALL)
+BENCH_DIR = README.parent / "bench"
 
 
 def _number(value):
@@ -47,19 +56,76 @@ def table(generator):
     return "\n".join(lines) + "\n"
 
 
-def render_readme(text):
-    """``text`` with every options block filled from its generator."""
+def bench_tables(technique, bench_dir=BENCH_DIR):
+    """{name: markdown table} of a technique's README tables, from its committed report."""
+    from .bench import load
+
+    report = json.loads((Path(bench_dir) / f"{technique}.json").read_text(encoding="utf-8"))
+    return load(technique).readme_tables(report)
+
+
+_HEADING = re.compile(r"^#{1,6} ", re.MULTILINE)
+# A figure the text cites: a decimal, not part of a version (5.3.0) and not a target (≤ 2.5 s).
+_CITED_FIGURE = re.compile(r"(?<![\w.])(?<![≤≥<>] )\d+\.\d+(?:e-?\d+)?(?!\.?\d)")
+_TABLE_FIGURE = re.compile(r"\d+\.\d+(?:e-?\d+)?")
+
+
+def bench_sections(text):
+    """[(techniques, prose)]: per README section holding bench blocks, the techniques of those
+    blocks and the text from its first block to the next heading, blocks left out (the set-up
+    before the first table describes the bench; what follows reports its figures)."""
+    sections = []
+    position = 0
+    while (match := _BENCH_BLOCK.search(text, position)) is not None:
+        heading = _HEADING.search(text, match.start())
+        end = heading.start() if heading else len(text)
+        blocks = list(_BENCH_BLOCK.finditer(text, match.start(), end))
+        techniques = tuple(dict.fromkeys(block.group(2) for block in blocks))
+        sections.append((techniques, _BENCH_BLOCK.sub("", text[match.start():end])))
+        position = end
+    return sections
+
+
+def uncited_figures(text, bench_dir=BENCH_DIR):
+    """{techniques: [figure, …]}: decimal figures the text after a section's bench tables cites
+    that none of those tables shows (a figure copied by hand, or left from an older report)."""
+    problems = {}
+    for techniques, prose in bench_sections(text):
+        shown = set()
+        for technique in techniques:
+            shown.update(_TABLE_FIGURE.findall("".join(bench_tables(technique, bench_dir).values())))
+        missing = [figure for figure in _CITED_FIGURE.findall(prose) if figure not in shown]
+        if missing:
+            problems[techniques] = list(dict.fromkeys(missing))
+    return problems
+
+
+def render_readme(text, bench_dir=BENCH_DIR):
+    """``text`` with every options block filled from its generator and every bench block from
+    its technique's report in ``bench_dir``."""
     from . import generators
 
     def fill(match):
         return match.group(1) + table(generators.get(match.group(2))) + match.group(3)
 
-    return _BLOCK.sub(fill, text)
+    tables = {}
+
+    def fill_bench(match):
+        technique, name = match.group(2), match.group(3)
+        if technique not in tables:
+            tables[technique] = bench_tables(technique, bench_dir)
+        if name not in tables[technique]:
+            raise ValueError(f"README block bench:{technique}-{name}: {technique} makes the tables "
+                             f"{', '.join(sorted(tables[technique]))}")
+        return match.group(1) + tables[technique][name] + match.group(4)
+
+    return _BENCH_BLOCK.sub(fill_bench, _BLOCK.sub(fill, text))
 
 
 def add_command(subparsers):
-    parser = subparsers.add_parser("docs", help="refresh the README's generator tables from the code",
-                                   description="Rewrite the option tables of README.md from the generators.")
+    parser = subparsers.add_parser("docs", help="refresh the README's generated tables (options, bench figures)",
+                                   description="Rewrite the option tables of README.md from the generators "
+                                               "and its bench tables from bench/*.json.")
     parser.add_argument("--check", action="store_true", help="only check; exit 1 when a table is out of date")
     parser.add_argument("--readme", default=str(README), help="the README to update")
     parser.set_defaults(run=run, command_name="docs")
@@ -69,11 +135,15 @@ def run(args):
     path = Path(args.readme)
     text = path.read_text(encoding="utf-8")
     fresh = render_readme(text)
-    if args.check:
-        if fresh != text:
-            print(f"{path}: generator tables are out of date; run python -m bumpkit docs")
-            return 1
-        return 0
-    path.write_text(fresh, encoding="utf-8")
-    print(f"updated {path}")
-    return 0
+    if args.check and fresh != text:
+        print(f"{path}: generated tables are out of date; run python -m bumpkit docs")
+        return 1
+    if not args.check:
+        path.write_text(fresh, encoding="utf-8")
+        print(f"updated {path}")
+    stale = uncited_figures(fresh)
+    for techniques, figures in stale.items():
+        reports = ", ".join(f"bench/{technique}.json" for technique in techniques)
+        print(f"{path}: the text after the {'/'.join(techniques)} tables cites {', '.join(figures)}, "
+              f"not in {reports}: correct the text")
+    return 1 if stale else 0

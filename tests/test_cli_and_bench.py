@@ -10,6 +10,8 @@ import pytest
 
 from bumpkit.addon import bench, cli
 
+pytestmark = pytest.mark.numpy  # no Blender file: see conftest
+
 
 def run_cli(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "bumpkit", *args], capture_output=True, text=True, timeout=timeout)
@@ -39,6 +41,7 @@ def test_blender_command_handler_returns_exit_codes(capsys):
     assert cli.blender_command(["no-such-command"]) == 2
 
 
+@pytest.mark.render
 def test_bench_writes_report_and_plot(tmp_path):
     out = tmp_path / "render.json"
     run = run_cli("bench", "render", "--quick", "--out", str(out))
@@ -77,6 +80,7 @@ def loaded_modules(*args, timeout=300):
     return run.returncode, rest, modules
 
 
+@pytest.mark.slow  # a child process per command
 def test_help_and_numpy_bakes_do_not_load_blender(tmp_path):
     """bpy costs seconds and hundreds of MB: only the commands that need Blender load it."""
     status, _, modules = loaded_modules("--help")
@@ -165,7 +169,8 @@ def limit_file_size():
     resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 
 
-@pytest.mark.parametrize("command", ["bake-patchmap", "bake-normals", "render"])
+@pytest.mark.parametrize("command", ["bake-patchmap", "bake-normals",
+                                     pytest.param("render", marks=pytest.mark.render)])
 def test_a_full_disk_is_one_line_and_keeps_the_old_file(tmp_path, command):
     height, scene = write_inputs(tmp_path)
     out = tmp_path / "out.exr"

@@ -14,6 +14,7 @@ from mathutils import Vector
 
 from bumpkit import render
 from bumpkit.addon.bench.render_exact import _uv_plane_scene, u2_error
+from bumpkit.addon.compat import new_material
 from bumpkit.addon.exr import read_render_passes
 from conftest import ROOT
 from imagetest import assert_image_close, nonfinite_pixels
@@ -122,6 +123,7 @@ render.camera_ortho(scale=2.0)
 """
 
 
+@pytest.mark.render
 def test_cli_exact_render_matches_analytic_uv(tmp_path):
     """Acceptance: `python -m bumpkit render --exact` of an orthographic UV plane, to 1e-6."""
     scene = _scene_script(tmp_path, "uv.py", UV_SCENE)
@@ -241,6 +243,7 @@ def test_a_failed_render_keeps_the_last_good_image(tmp_path):
     assert out.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["uv.exr", "uv.py"]
 
 
+@pytest.mark.render
 def test_blender_command_renders_with_the_running_blender(tmp_path):
     """``blender --command bumpkit render``: inside Blender, ``sys.executable`` is its bundled
     Python without bpy, so the workers must run ``bpy.app.binary_path``. The pip module leaves
@@ -303,10 +306,8 @@ def test_blend_file_renders_without_unused_bumpkit_data(tmp_path):
     # an OSL text no script node uses (texts are saved: Blender gives them a fake user), and a
     # Bumpkit group used only by a material nothing uses (kept alive by the material's fake user)
     tag(bpy.data.texts.new("unused.osl"), "osl")
-    orphan = bpy.data.materials.new("Unused")
+    orphan = new_material("Unused")
     orphan.use_fake_user = True
-    if bpy.app.version < (5, 0, 0):
-        orphan.use_nodes = True
     orphan.node_tree.nodes.new("ShaderNodeGroup").node_tree = ensure_group("Kept Group", {"n": 1}, lambda t: None)
     # a baked image the artist keeps with Fake User: the driver's copy leaves it out, the file keeps it
     tag(bpy.data.images.new("kept bake", 4, 4, float_buffer=True), "patchmap").use_fake_user = True

@@ -3,7 +3,7 @@
 
 Per shading point a small height patch imitates the micro-surface inside one pixel; each of
 its points gets a normal, and the lighting of all normals is combined. The node group
-(``node_groups/sps.py``) and the OSL script (``osl/sps.osl``) compute the same numbers, in
+(``node_groups/sps``) and the OSL script (``osl/sps.osl``) compute the same numbers, in
 the same order of float32 operations, so golden tests can compare them pixel by pixel.
 
 Conventions (shared by the three backends):
