@@ -4,7 +4,7 @@
 Patches of a baked DSPatchmap (an EXR of ``columns × rows`` patches of ``size²`` texels, see
 ``addon/core/patchmap.py``) vary existing heights or build new ones:
 
-- use case 1 (:func:`variation_group`, :func:`brick_variation_height`,
+- use case 1 (:func:`ensure`, :func:`brick_variation_height`,
   :func:`image_variation_height`): per brick (or per id of an id image) one patch, chosen by
   the hash of the id, read at the brick's local UV and added to the height scaled by an
   intensity mask (bricks rough, mortar flat by default, or any mask), clamped to 0..1 (the
@@ -18,18 +18,14 @@ arithmetic follows ``addon/core/brick.py`` (section "DSPatch variation"), the sp
 
 import math
 
-from .brick import _values, brick_group
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from ..addon.core import dspatch as core
+from .brick import _values, ensure as brick_group
+from .graph import Graph, Technique, add_param, add_socket, group_node
 
-INTENSITY = Param("Intensity", 0.05, -10.0, 10.0, unit="height units per patch unit",
-                  description="patch scale where the mask is 1 (bricks)")
-MORTAR_INTENSITY = Param("Mortar Intensity", 0.0, -10.0, 10.0, unit="height units per patch unit",
-                         description="patch scale where the mask is 0 (mortar)")
-PATCH_SEED = Param("Patch Seed", 0.0, -1e6, 1e6, description="seed of the patch choice per id")
-CELLS_X = Param("Cells X", 4.0, 1.0, 1e4, unit="cells per tile", description="patch cells along U")
-CELLS_Y = Param("Cells Y", 4.0, 1.0, 1e4, unit="cells per tile", description="patch cells along V")
-AMPLITUDE = Param("Amplitude", 0.25, -10.0, 10.0, unit="height units per patch unit", description="patch scale")
-OFFSET = Param("Offset", 0.5, -10.0, 10.0, unit="height units", description="height where the patches are 0")
+# One version for the variation group and the height groups built around it.
+TECHNIQUE = Technique("dspatch", "Bumpkit DSPatch Variation", version=2, parameters=core.PARAMS)
+INTENSITY, MORTAR_INTENSITY, PATCH_SEED = core.INTENSITY, core.MORTAR_INTENSITY, core.PATCH_SEED
+CELLS_X, CELLS_Y, AMPLITUDE, OFFSET = core.CELLS_X, core.CELLS_Y, core.AMPLITUDE, core.OFFSET
 
 
 def check_layout(layout):
@@ -75,7 +71,7 @@ def read_patch(g, image, layout, k, s, t):
     return g.image(image, g.combine(u, v, 0.0), interpolation="Linear", extension="EXTEND").x
 
 
-def build_variation(tree, image, layout):
+def build(tree, image, layout):
     """(Height, ID, Local UV, Mask, Intensity, Mortar Intensity, Patch Seed) → (Height, Patch)."""
     add_socket(tree, "Height", "INPUT", "NodeSocketFloat", default=1.0)
     add_socket(tree, "ID", "INPUT", "NodeSocketFloat", description="picks the patch (by its hash)")
@@ -99,11 +95,15 @@ def build_variation(tree, image, layout):
     return tree
 
 
-def variation_group(image, layout, *, name="Bumpkit DSPatch Variation"):
-    """The use-case-1 group for the patchmap ``image`` with ``layout``."""
+def ensure(image, layout, *, name=None):
+    """The use-case-1 group ``name`` (default "Bumpkit DSPatch Variation") for the patchmap
+    ``image`` with ``layout``."""
     layout = check_layout(layout)
-    return ensure_group(name, {"image": image.name, "layout": list(layout), "version": 2},
-                        lambda tree: build_variation(tree, image, layout))
+    return TECHNIQUE.ensure({"image": image.name, "layout": list(layout)},
+                            lambda tree: build(tree, image, layout), name)
+
+
+node = group_node  # a Group node of a variation group with its inputs (name → value) set
 
 
 def _set_defaults(tree, values):
@@ -121,7 +121,7 @@ def brick_variation_height(image, layout, *, intensity=INTENSITY.default, mortar
         param.check(value)
     checked = _values(brick_values)
     bricks = brick_group(f"{name} Brick", color=False, **checked)
-    variation = variation_group(image, layout, name=f"{name} Variation")
+    variation = ensure(image, layout, name=f"{name} Variation")
     settings = {INTENSITY.name: intensity, MORTAR_INTENSITY.name: mortar_intensity, PATCH_SEED.name: patch_seed}
 
     def build(tree):
@@ -143,7 +143,7 @@ def brick_variation_height(image, layout, *, intensity=INTENSITY.default, mortar
         g.output("Patch", g.out(node, "Patch"))
 
     options = {"bricks": checked, "image": image.name, "layout": list(layout), "settings": settings}
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build, name)
 
 
 def image_variation_height(height_image, image, layout, *, id_image=None, mask_image=None, repeat=(8.0, 8.0),
@@ -157,7 +157,7 @@ def image_variation_height(height_image, image, layout, *, id_image=None, mask_i
     for param, value in ((INTENSITY, intensity), (MORTAR_INTENSITY, mortar_intensity), (PATCH_SEED, patch_seed)):
         param.check(value)
     repeat = check_repeat(repeat)
-    variation = variation_group(image, layout, name=f"{name} Variation")
+    variation = ensure(image, layout, name=f"{name} Variation")
 
     def build(tree):
         add_socket(tree, "UV", "INPUT", "NodeSocketVector")
@@ -181,7 +181,7 @@ def image_variation_height(height_image, image, layout, *, id_image=None, mask_i
     options = {"height": height_image.name, "image": image.name, "layout": list(layout),
                "id": getattr(id_image, "name", None), "mask": getattr(mask_image, "name", None),
                "repeat": list(repeat), "settings": [intensity, mortar_intensity, patch_seed]}
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build, name)
 
 
 def build_patch_heightmap(tree, image, layout, values):
@@ -221,6 +221,6 @@ def patch_heightmap_group(image, layout, *, cells=(4, 4), patch_seed=0.0, amplit
     values = {CELLS_X.name: CELLS_X.check(float(cells[0])), CELLS_Y.name: CELLS_Y.check(float(cells[1])),
               PATCH_SEED.name: PATCH_SEED.check(patch_seed), AMPLITUDE.name: AMPLITUDE.check(amplitude),
               OFFSET.name: OFFSET.check(offset)}
-    return ensure_group(name, {"image": image.name, "layout": list(layout), "values": values},
-                        lambda tree: build_patch_heightmap(tree, image, layout, values))
+    return TECHNIQUE.ensure({"image": image.name, "layout": list(layout), "values": values},
+                            lambda tree: build_patch_heightmap(tree, image, layout, values), name)
 

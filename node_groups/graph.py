@@ -28,33 +28,9 @@ from dataclasses import dataclass
 
 import bpy
 
+from ..addon.core.params import Param  # add_param reads one; importable from here too
+
 FLOAT_TYPES = ("VALUE", "INT", "BOOLEAN")
-
-
-@dataclass(frozen=True)
-class Param:
-    """A public parameter: the one place its unit, default and range are stated.
-
-    The builder makes a group input of it; the sidebar, the OSL metadata and the README
-    read the same object.
-    """
-
-    name: str
-    default: float
-    min: float = -1e9
-    max: float = 1e9
-    unit: str = ""
-    description: str = ""
-    socket_type: str = "NodeSocketFloat"
-
-    def check(self, value):
-        """Return ``value`` if within range (every component of a vector or colour), else raise
-        ``ValueError`` naming the parameter."""
-        components = value if hasattr(value, "__len__") else (value,)
-        if not all(self.min <= component <= self.max for component in components):
-            unit = f" {self.unit}" if self.unit else ""
-            raise ValueError(f"{self.name}={value!r}: allowed is {self.min:g} to {self.max:g}{unit}")
-        return value
 
 
 class S:
@@ -336,6 +312,45 @@ def ensure_group(name, options, build):
         bpy.data.node_groups.remove(old)
     tree.name = name
     return tree
+
+
+@dataclass(frozen=True)
+class Technique:
+    """What a builder module states about its node group. With the module's functions
+    ``build(tree, …)`` (fill a tree), ``ensure(…, name=None)`` (the group for these options,
+    reused or rebuilt in place) and ``node(tree, group, …)`` (a Group node of it in a material)
+    it is the protocol every technique module follows; the asset catalog lists the modules.
+
+    ``version`` is part of every group's reuse signature (:meth:`ensure`): raise it whenever
+    the graph built for the same options changes, so groups saved in older files are rebuilt.
+    """
+
+    key: str
+    group_name: str
+    version: int
+    parameters: tuple = ()
+
+    def ensure(self, options, build, name=None):
+        """:func:`ensure_group` with this technique's key and version in the signature."""
+        signature = {"technique": self.key, "version": self.version, **options}
+        return ensure_group(name or self.group_name, signature, build)
+
+
+def group_node(tree, group, uv=None, **inputs):
+    """A Group node of ``group`` in material ``tree``; ``uv`` a socket for its "UV" input, if it
+    has one (default: the UV of a Texture Coordinate node); ``inputs`` socket name → value to set."""
+    node = tree.nodes.new("ShaderNodeGroup")
+    node.node_tree = group
+    if "UV" in node.inputs:
+        if uv is None:
+            uv = tree.nodes.new("ShaderNodeTexCoord").outputs["UV"]
+        tree.links.new(uv, node.inputs["UV"])
+    for key, value in inputs.items():
+        if key not in node.inputs:
+            raise ValueError(f"value {key!r}: not an input of this group ({', '.join(s.name for s in node.inputs)})")
+        socket = node.inputs[key]
+        socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
+    return node
 
 
 INLINE_TAG = "bumpkit_inline"  # on the groups of Graph.call and Graph.repeat: nodes of their user

@@ -8,9 +8,10 @@ tables are made from them); the techniques' own builders do the work.
 from dataclasses import replace
 
 from ..addon.core import patterns as pattern_core
+from ..addon.core import pom as pom_core
 from ..addon.generators import Choice, Generator, ImageOption
 from . import pom, sps
-from .graph import Param
+from ..addon.core.params import Param
 from .lights import drive_light_direction
 
 
@@ -70,7 +71,7 @@ def _sps_options(names):
 
 
 def _sps_settings(values, preset):
-    """The SPS group options (``node_groups/sps.py`` DEFAULTS keys) of the sidebar values."""
+    """The SPS group options (``node_groups/sps`` DEFAULTS keys) of the sidebar values."""
     options = {"samples": int(values.get("Samples", "9")), "direction": values.get("Brush", "GLOBAL"),
                "mask": values.get("Steering", "none"), "combine": values.get("Combine", "scaled"),
                **SHADING_OPTIONS[values.get("Shading", "PBR")]}
@@ -155,7 +156,7 @@ def _build_pattern(material, values, backend, light):
         tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
     else:
         node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = patterns.ensure_pattern_group(pattern, shadows=shadows, name=name, uv_map="")
+        node.node_tree = patterns.ensure(pattern, shadows=shadows, name=name, uv_map="")
     node.location = (-300.0, 0.0)
     coordinates = tree.nodes.new("ShaderNodeTexCoord")
     tangent = tree.nodes.new("ShaderNodeTangent")
@@ -204,8 +205,8 @@ RAYTRACED_PATTERN = Generator(
 # ------------------------------------------------------------------------------------------
 # Heightmap tracing: parallax occlusion and relief mapping (thesis §3.4)
 
-POM_STEPS = Param("Max Steps", 32, 1, 128, unit="steps", description="linear steps at grazing views (unrolled)",
-                  socket_type="NodeSocketInt")
+# The sidebar caps the unrolled stages lower than the tracer allows: each stage is built per material.
+POM_STEPS = replace(pom_core.STEPS, max=128, description="linear steps at grazing views (unrolled)")
 POM_REFINEMENT = Choice("Refinement", (("none", "None", "linear search only"),
                                        ("pom", "POM", "interpolate the last two samples"),
                                        ("binary", "Relief (binary)", "4 halvings: relief mapping"),
@@ -217,7 +218,7 @@ POM_NORMALS = Choice("Normals", (("4", "4 neighbours", "the thesis' Listing 6"),
                      "normals of the height field at the traced point")
 HEIGHT_IMAGE = ImageOption("Height Image", "heights, 1 = top (white), 0 = deepest; none: a demo relief")
 COLOR_IMAGE = ImageOption("Color Image", "base colour read at the traced UV; none: grey shaded by height")
-PARALLAX_DEPTH = Param("Depth", 0.05, 0.0, 1.0, unit="UV units", description="depth of height 0 below height 1")
+PARALLAX_DEPTH = pom_core.UV_DEPTH
 SILHOUETTE = Param("Silhouette", False, 0, 1, description="transparent where the traced ray leaves the 0..1 tile",
                    socket_type="NodeSocketBool")
 
@@ -231,14 +232,14 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     height keeps the group's default).
     """
     shadows = bool(values["Shadows"])
-    group = pom.ensure_pom_group(
+    group = pom.ensure(
         height, name=f"Bumpkit POM ({material.name})", max_steps=int(values["Max Steps"]),
         refinement=values["Refinement"], refine_steps=4, clamp_uv=bool(values.get("Silhouette", False)),
         shadow_steps=16 if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
         uv_map="")  # "": the object's active UV map, whatever its name
     tree = material.node_tree
     shader, _ = _principled(tree)
-    node = pom.pom_node(tree, group, uv_map="")
+    node = pom.node(tree, group, uv_map="")
     node.location = (-500.0, 0.0)
     node.inputs["Depth"].default_value = values["Depth"]
     if texel_image is None and type(height).__name__ == "Image":

@@ -29,9 +29,12 @@ import json
 import math
 
 from ..addon.core import patterns as core
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .idioms import bitangent_sign, select
 
-TIME = Param("Time", 0.0, -1e6, 1e6, unit="s", description="Animation time of moving sine stripes")
+TIME = core.TIME
+# a group's default name is "BumpPattern <pattern name>"
+TECHNIQUE = Technique("patterns", "BumpPattern", version=3, parameters=(TIME,))
 BIG = 1e30  # "infinity" that stays finite in float32
 TINY = 1e-9  # directions below this are clamped (sign kept)
 
@@ -81,7 +84,7 @@ class _Builder:
         g = self.g
         if any(isinstance(v, type(flag)) and v.is_vector for v in (a, b)):
             return g.mix(flag, a, b)
-        return g.math("MULTIPLY_ADD", b, flag, a * (1.0 - flag))
+        return select(g, flag, b, a)
 
     def quadratic(self, a, b, c, disc):
         """Stable roots of a t² + 2 b t + c (a clamped away from 0): (real, t0, t1)."""
@@ -270,9 +273,7 @@ def ensure_sign_group(uv_map="UVMap"):
     """A small group with one output ``Sign``: the tangent sign of the UV map ``uv_map`` (+1, or
     −1 on mirrored islands, where V runs along −N × T).
 
-    The Tangent node is unsigned; a Normal Map node of the UV map fed a tangent-space vector
-    tilted towards +V turns the sign into a direction: sign = sign(N' · (N × T)). An empty
-    ``uv_map`` means the active render UV map.
+    Read by :func:`.idioms.bitangent_sign`; an empty ``uv_map`` means the active render UV map.
     """
     def build(tree):
         add_socket(tree, "Sign", "OUTPUT", "NodeSocketFloat", description="+1, or −1 on mirrored UV islands")
@@ -280,12 +281,9 @@ def ensure_sign_group(uv_map="UVMap"):
         tangent = g.node("ShaderNodeTangent", direction_type="UV_MAP")
         tangent.uv_map = uv_map
         n = g.out(g.node("ShaderNodeNewGeometry"), "Normal")
-        b = g.cross(n, g.out(tangent, "Tangent"))
-        probe = g.node("ShaderNodeNormalMap", {"Color": (0.5, 0.75, 1.0, 1.0)}, space="TANGENT")
-        probe.uv_map = uv_map
-        g.output("Sign", g.greater(g.dot(g.out(probe, "Normal"), b), 0.0) * 2.0 - 1.0)
+        g.output("Sign", bitangent_sign(g, g.cross(n, g.out(tangent, "Tangent")), uv_map))
 
-    return ensure_group(f".BumpPattern tangent sign {uv_map}", {"uv_map": uv_map, "version": 1}, build)
+    return ensure_group(f".BumpPattern tangent sign {uv_map}", {"uv_map": uv_map, "version": 2}, build)
 
 
 def _frame(g, uv_map):
@@ -428,7 +426,7 @@ def build(tree, pattern, *, shadows=False, uv_map="UVMap"):
         _build_raytraced(g, pattern, builder, shadows, uv_map)
 
 
-def ensure_pattern_group(pattern, *, shadows=False, name=None, uv_map="UVMap"):
+def ensure(pattern, *, shadows=False, name=None, uv_map="UVMap"):
     """The node group of a pattern (dict, file or preset name), reused while the options match.
 
     ``uv_map``: the UV map the caller wires into UV and Tangent; its tangent sign (−1 on
@@ -437,9 +435,29 @@ def ensure_pattern_group(pattern, *, shadows=False, name=None, uv_map="UVMap"):
     if shadows and pattern["kind"] == "2d":
         raise ValueError("shadows=True: 2D patterns have no bodies to cast shadows; allowed for raytraced patterns")
     check_nodes_support(pattern)
-    name = name or f"BumpPattern {pattern['name']}"
-    options = {"pattern": pattern, "shadows": bool(shadows), "uv_map": uv_map, "version": 2}
-    return ensure_group(name, options, lambda tree: build(tree, pattern, shadows=shadows, uv_map=uv_map))
+    name = name or f"{TECHNIQUE.group_name} {pattern['name']}"
+    options = {"pattern": pattern, "shadows": bool(shadows), "uv_map": uv_map}
+    return TECHNIQUE.ensure(options, lambda tree: build(tree, pattern, shadows=shadows, uv_map=uv_map), name)
+
+
+def node(tree, group, *, uv_map="UVMap"):
+    """A Group node of pattern ``group`` in material ``tree``, its UV and Tangent read from
+    ``uv_map`` (the map the group was built for)."""
+    pattern_node = tree.nodes.new("ShaderNodeGroup")
+    pattern_node.node_tree = group
+    wire_uv_map(tree, pattern_node, uv_map)
+    return pattern_node
+
+
+def wire_uv_map(tree, pattern_node, uv_map):
+    """UV Map and Tangent nodes of ``uv_map`` into the pattern node's UV and Tangent inputs."""
+    coords = tree.nodes.new("ShaderNodeUVMap")
+    coords.uv_map = uv_map
+    tree.links.new(coords.outputs["UV"], pattern_node.inputs["UV"])
+    tangent = tree.nodes.new("ShaderNodeTangent")
+    tangent.direction_type = "UV_MAP"
+    tangent.uv_map = uv_map
+    tree.links.new(tangent.outputs["Tangent"], pattern_node.inputs["Tangent"])
 
 
 def pattern_material(obj, pattern, *, backend="nodes", shadows=False, light=(0.0, 0.0, 1.0), uv_map="UVMap",
@@ -458,21 +476,14 @@ def pattern_material(obj, pattern, *, backend="nodes", shadows=False, light=(0.0
     pattern = core.load(pattern)
     material, tree, emission = emission_material(name or f"BumpPattern {pattern['name']}", obj=obj)
     if backend == "osl":
-        node = patterns_osl.script_node(tree, pattern, shadows=shadows)
+        pattern_node = patterns_osl.script_node(tree, pattern, shadows=shadows)
         sign = tree.nodes.new("ShaderNodeGroup")
         sign.node_tree = ensure_sign_group(uv_map)
-        tree.links.new(sign.outputs["Sign"], node.inputs["TangentSign"])
+        tree.links.new(sign.outputs["Sign"], pattern_node.inputs["TangentSign"])
+        wire_uv_map(tree, pattern_node, uv_map)
     else:
-        node = tree.nodes.new("ShaderNodeGroup")
-        node.node_tree = ensure_pattern_group(pattern, shadows=shadows, uv_map=uv_map)
-    coords = tree.nodes.new("ShaderNodeUVMap")
-    coords.uv_map = uv_map
-    tree.links.new(coords.outputs["UV"], node.inputs["UV"])
-    tangent = tree.nodes.new("ShaderNodeTangent")
-    tangent.direction_type = "UV_MAP"
-    tangent.uv_map = uv_map
-    tree.links.new(tangent.outputs["Tangent"], node.inputs["Tangent"])
+        pattern_node = node(tree, ensure(pattern, shadows=shadows, uv_map=uv_map), uv_map=uv_map)
     if shadows:
-        node.inputs["Light"].default_value = tuple(light)
-    tree.links.new(node.outputs["Color"], emission.inputs["Color"])
-    return material, tree, node, emission
+        pattern_node.inputs["Light"].default_value = tuple(light)
+    tree.links.new(pattern_node.outputs["Color"], emission.inputs["Color"])
+    return material, tree, pattern_node, emission

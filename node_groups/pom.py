@@ -9,7 +9,7 @@ stage (like a refinement step or a shadow sample) is built once into a group tha
 with the same height source shares (``Graph.repeat`` and ``Graph.call``), so a rebuild stays
 short at any step count.
 
-Build-time options (each change rebuilds the group in place, see :func:`ensure_pom_group`):
+Build-time options (each change rebuilds the group in place, see :func:`ensure`):
 ``max_steps`` (stages), ``refinement`` + ``refine_steps``, ``depth_units`` ("UV" or
 "SCENE"), ``clamp_uv`` (silhouette alpha), ``shadow_steps`` (0 = no shadow nodes), ``lod``,
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
@@ -21,9 +21,8 @@ units), Normal (world space, unit), Shadow (1 lit .. 0), Alpha (0 where a clampe
 the tile).
 
 Tangent frame: the Tangent node gives the unsigned U tangent T of the chosen UV map; the
-sign of the bitangent (mirrored UVs) is read from a Normal Map node of the same map fed a
-fixed tangent-space vector (0, 0.5, 1): its output leans towards the signed bitangent, so
-``sign = dot(output, N × T) > 0 ? 1 : -1`` and ``B = sign · (N × T)``.
+sign of the bitangent (mirrored UVs) is read as :func:`.idioms.bitangent_sign` reads it and
+``B = sign · (N × T)``.
 
 Depth units: "UV" measures Depth in UV units (object scale does not matter); "SCENE" in
 scene units along the normal, with "Tile Size U/V" the object-space length of one UV unit;
@@ -38,9 +37,11 @@ search refine its hit before the refinement stages, which are built after the la
 """
 
 from ..addon.core import pom as core
-from .graph import Graph, Param, add_param, add_socket, ensure_group
+from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .idioms import bitangent_sign, select
 
 GROUP_NAME = "Bumpkit POM"
+TECHNIQUE = Technique("pom", GROUP_NAME, version=1, parameters=core.PARAMS)
 STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
 DEPTH_UNITS = ("UV", "SCENE")
 # Closest and Linear only: each has a numpy twin (core.closest_sampler, core.bilinear_sampler)
@@ -48,28 +49,6 @@ DEPTH_UNITS = ("UV", "SCENE")
 # run as Cubic) is a B-spline that smooths the heights rather than passing through them, and the
 # OSL script would need a lookup of its own to match it in every Cycles version.
 INTERPOLATIONS = ("Linear", "Closest")
-
-DEPTH = Param("Depth", 0.05, 0.0, 10.0, unit="UV units or scene units",
-              description="depth of height 0 below height 1")
-REFERENCE = Param("Reference", 1.0, 0.0, 1.0, unit="height",
-                  description="height at which the mesh surface cuts the relief (1 = top, 0.5 = mid-level)")
-MIN_STEPS = Param("Min Steps", 8, 1, core.MAX_STEPS, unit="steps",
-                  description="linear steps head-on; grazing views use up to the built maximum",
-                  socket_type="NodeSocketInt")
-TILE_U = Param("Tile Size U", 1.0, 1e-6, 1e6, unit="object units",
-               description="object-space length of one UV unit along U (scene depth units only)")
-TILE_V = Param("Tile Size V", 1.0, 1e-6, 1e6, unit="object units",
-               description="object-space length of one UV unit along V (scene depth units only)")
-SHARPNESS = Param("Shadow Sharpness", 8.0, 0.0, 1e4, unit="1 / height",
-                  description="penetration of the light ray into the relief that gives full shadow, inverted")
-LOD_START = Param("LOD Start", 20.0, 0.0, 1e9, unit="scene units",
-                  description="camera depth where the tracing starts fading to the plain surface UV")
-LOD_LENGTH = Param("LOD Length", 10.0, 1e-6, 1e9, unit="scene units",
-                   description="camera depth over which the fade runs")
-TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along U")
-TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along V")
-
-NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
 
 
 def check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme):
@@ -107,7 +86,7 @@ def image_texel(image):
     """
     cols, rows = image.size
     if cols <= 0 or rows <= 0:
-        return TEXEL_U.default, TEXEL_V.default
+        return core.TEXEL_U.default, core.TEXEL_V.default
     return 1.0 / cols, 1.0 / rows
 
 
@@ -138,21 +117,21 @@ def _height_source(height, interpolation, clamp_uv):
 
 def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="surface UV of the chosen UV map")
-    for param in (DEPTH, REFERENCE, MIN_STEPS):
+    for param in (core.DEPTH, core.REFERENCE, core.MIN_STEPS):
         add_param(tree, param)
     if depth_units == "SCENE":
-        add_param(tree, TILE_U)
-        add_param(tree, TILE_V)
+        add_param(tree, core.TILE_U)
+        add_param(tree, core.TILE_V)
     if shadow_steps:
         add_socket(tree, "Light Direction", "INPUT", "NodeSocketVector", default=(0.0, 0.0, 1.0),
                    description="world-space direction towards the light")
-        add_param(tree, SHARPNESS)
+        add_param(tree, core.SHARPNESS)
     if lod:
-        add_param(tree, LOD_START)
-        add_param(tree, LOD_LENGTH)
+        add_param(tree, core.LOD_START)
+        add_param(tree, core.LOD_LENGTH)
     if normal_scheme is not None:
-        add_param(tree, TEXEL_U)
-        add_param(tree, TEXEL_V)
+        add_param(tree, core.TEXEL_U)
+        add_param(tree, core.TEXEL_V)
     add_socket(tree, "UV", "OUTPUT", "NodeSocketVector", description="traced UV")
     add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat", description="ray height at the hit (1 top, 0 deepest)")
     add_socket(tree, "Depth", "OUTPUT", "NodeSocketFloat", description="depth of the hit below the mesh surface")
@@ -168,11 +147,8 @@ def _tangent_frame(g, uv_map):
     t = g.out(tangent, "Tangent")
     geometry = g.node("ShaderNodeNewGeometry", label="Geometry")
     n, view = g.out(geometry, "Normal"), g.out(geometry, "Incoming")
-    probe = g.node("ShaderNodeNormalMap", {"Color": NORMAL_MAP_PROBE}, space="TANGENT", uv_map=uv_map,
-                   label="Bitangent sign")
     nxt = g.cross(n, t)
-    sign = g.math("MULTIPLY_ADD", g.greater(g.dot(g.out(probe, "Normal"), nxt), 0.0), 2.0, -1.0)
-    b = g.scale(nxt, sign)
+    b = g.scale(nxt, bitangent_sign(g, nxt, uv_map))
     return t, b, n, view
 
 
@@ -206,43 +182,46 @@ def _ray(g, p, ref, uv0):
     return lambda h: g.vmath("MULTIPLY_ADD", p, h - ref, uv0)
 
 
-def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
-              clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-              interpolation="Linear", spare_stages="freeze"):
-    """Fill ``tree`` with the tracer for these options (see the module docstring)."""
-    normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
-    core.check_spare_stages(spare_stages)
-    source = _height_source(check_height_source(height), interpolation, clamp_uv)
-    _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
-    g = Graph(tree)
-    uv0, depth, ref = g.input("UV"), g.input(DEPTH.name), g.input(REFERENCE.name)
-    t, b, n, view = _tangent_frame(g, uv_map)
-    e = _to_tangent(g, view, t, b, n)
+class _Reads:
+    """How the tracer reads heights along its ray: ``sample(uv)`` and ``at(h)`` (the UV where the
+    ray is at height h) in the tracer's graph, or in a step group's with :meth:`in_step`."""
 
-    tile = None
-    if depth_units == "SCENE":  # world length of one UV unit = tile size × object stretch along T, B
-        def stretch(axis):
-            node = g.node("ShaderNodeVectorTransform", {"Vector": axis}, vector_type="VECTOR",
-                          convert_from="WORLD", convert_to="OBJECT")
-            return g.length(g.out(node))
+    def __init__(self, g, source, clamp_uv, p, ref, uv0):
+        self.source, self.clamp_uv = source, clamp_uv
+        self.options = {"height": source.name, "clamp_uv": bool(clamp_uv)}  # what a step group's reads depend on
+        self.ray = {"p": p, "ref": ref, "uv0": uv0}
+        self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
 
-        tile = (g.input(TILE_U.name) / stretch(t), g.input(TILE_V.name) / stretch(b))
-    p = _parallax(g, e, depth, tile)
-    if lod:
-        camera = g.node("ShaderNodeCameraData", label="Camera")
-        fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(LOD_START.name),
-                      g.max(g.input(LOD_LENGTH.name), 1e-6), clamp=True)
-        p = g.scale(p, 1.0 - fade)
+    def in_step(self, sg, shared):
+        return _sampler(sg, self.source, self.clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
 
-    sample, at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
-    reads = {"height": source.name, "clamp_uv": bool(clamp_uv)}  # what a step group's reads depend on
-    ray = {"p": p, "ref": ref, "uv0": uv0}
 
-    def step_readers(sg, shared):
-        return _sampler(sg, source, clamp_uv), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
+def _scene_tile(g, t, b):
+    """World length of one UV unit along T and B: tile size × the object's stretch along each."""
+    def stretch(axis):
+        node = g.node("ShaderNodeVectorTransform", {"Vector": axis}, vector_type="VECTOR",
+                      convert_from="WORLD", convert_to="OBJECT")
+        return g.length(g.out(node))
 
+    return g.input(core.TILE_U.name) / stretch(t), g.input(core.TILE_V.name) / stretch(b)
+
+
+def _lod_fade(g, p):
+    """``p`` faded to 0 over LOD Length from LOD Start (camera depth): plain UVs far away."""
+    camera = g.node("ShaderNodeCameraData", label="Camera")
+    fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(core.LOD_START.name),
+                  g.max(g.input(core.LOD_LENGTH.name), 1e-6), clamp=True)
+    return g.scale(p, 1.0 - fade)
+
+
+def _linear_search(g, reads, e, max_steps, spare_stages):
+    """The linear search: ``max_steps`` stages from h = 1 down by Δ while above the surface.
+
+    Returns the bracket's lower end b, f(b), the bracket width w and the UV at b (``None``
+    when the stages do not carry it).
+    """
     # step count by view angle: round(max + (min - max)·z), clamped to [min, max]
-    min_steps = g.min(g.max(g.input(MIN_STEPS.name), 1.0), float(max_steps))
+    min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
     count = g.min(g.max(g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), ez, max_steps + 0.5)),
                         min_steps), float(max_steps))
@@ -250,11 +229,11 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
-    f = h - sample(at(h))
+    f = h - reads.sample(reads.at(h))
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
-        sample, at = step_readers(sg, shared)
+        sample, at = reads.in_step(sg, shared)
         h, f = state["h"], state["f"]
         go = sg.greater(f, 0.0)
         if spare_stages == "halve":
@@ -270,116 +249,156 @@ def build_pom(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, d
         return {"h": h, "f": h - sample(uv), "uv": uv}
 
     halve = spare_stages == "halve"
-    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads}, stage,
+    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads.options}, stage,
                         state={"h": h, "f": f, **({"w": w} if halve else {})},
-                        shared={**ray, **({} if halve else {"minus_delta": minus_delta})})
-    hit_b, f_b, w, uv = searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
+                        shared={**reads.ray, **({} if halve else {"minus_delta": minus_delta})})
+    return searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
 
+
+def _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv):
+    """The hit inside the bracket [b, min(b + w, 1)] and its UV, by ``refinement``."""
     if refinement == "none":
-        hit, uv_hit = hit_b, (uv if uv is not None else at(hit_b))
-    elif refinement == "binary":
+        return hit_b, (uv if uv is not None else reads.at(hit_b))
+    if refinement == "binary":
         a = g.min(hit_b + w, 1.0)
         c, w = (a + hit_b) * 0.5, (a - hit_b) * 0.5
 
         def halving(sg, state, shared):
-            sample, at = step_readers(sg, shared)
+            sample, at = reads.in_step(sg, shared)
             c, w = state["c"], state["w"] * 0.5
             above = sg.greater(c - sample(at(c)), 0.0)
             return {"c": c + w * sg.math("MULTIPLY_ADD", above, -2.0, 1.0), "w": w}
 
-        hit = g.repeat(refine_steps, f"{GROUP_NAME} Halving", reads, halving, state={"c": c, "w": w}, shared=ray)["c"]
-        uv_hit = at(hit)
-    else:
-        a = g.min(hit_b + w, 1.0)
-        f_a = a - sample(at(a))
+        hit = g.repeat(refine_steps, f"{GROUP_NAME} Halving", reads.options, halving, state={"c": c, "w": w},
+                       shared=reads.ray)["c"]
+        return hit, reads.at(hit)
+    a = g.min(hit_b + w, 1.0)
+    f_a = a - reads.sample(reads.at(a))
 
-        def secant(sg, state, shared):
-            sample, at = step_readers(sg, shared)
-            a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
-            tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-            m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
-            f_m = m - sample(at(m))
-            above = sg.greater(f_m, 0.0)
-            below = 1.0 - above
+    def secant(sg, state, shared):
+        sample, at = reads.in_step(sg, shared)
+        a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
+        tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
+        m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
+        f_m = m - sample(at(m))
+        above = sg.greater(f_m, 0.0)
+        below = 1.0 - above
 
-            def pick(x_above, x_below):  # exact select: one product is 0, the other × 1
-                return sg.math("MULTIPLY_ADD", x_above, above, x_below * below)
+        def pick(x_above, x_below):
+            return select(sg, above, x_above, x_below, not_flag=below)
 
-            return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
+        return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
 
-        refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads, secant,
-                           state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=ray)
-        a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
-        tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-        hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
-        uv_hit = at(hit)
+    refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads.options, secant,
+                       state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=reads.ray)
+    a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
+    tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)  # POM: interpolate f
+    hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
+    return hit, reads.at(hit)
 
+
+def _silhouette_alpha(g, uv_hit):
+    """0 where the traced UV left the 0..1 tile, else 1."""
+    off = g.vmath("ABSOLUTE", uv_hit - (0.5, 0.5, 0.5))
+    ox, oy, _ = g.separate(off)
+    return 1.0 - g.greater(g.max(ox, oy), 0.5)
+
+
+def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps):
+    """The shadow factor towards Light Direction: the worst weighted penetration of the light
+    ray into the relief over ``shadow_steps`` samples from the hit (core.shadow_weights)."""
+    t, b, n = frame
+    source, clamp_uv = reads.source, reads.clamp_uv
+    light = _to_tangent(g, g.input("Light Direction"), t, b, n)
+    unit = g.normalize(light)
+    q = _parallax(g, unit, depth, tile)
+    rise = 1.0 - hit
+    sharp = g.input(core.SHARPNESS.name)
+
+    def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
+        up = v["rise"] * v["fraction"]
+        return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
+
+    def deeper(sg, v):
+        return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
+
+    def march(sg, along):  # samples differ only in constants: one group called per sample
+        worst = None
+        for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
+            constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
+            if worst is None:
+                worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
+            else:
+                worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads.options, deeper,
+                                {"worst": worst, **along, **constants})["worst"]
+        return {"worst": worst}
+
+    along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
+    worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads.options}, march, along)["worst"]
+    lit = g.greater(unit.z, 0.0)
+    return (1.0 - g.clamp(worst)) * lit
+
+
+def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme):
+    """The world normal of the height field at the hit (mirror of ``core.hit_normal``)."""
+    from .normals import normal_from_height
+
+    t, b, n = frame
+    texel, read = (g.input(core.TEXEL_U.name), g.input(core.TEXEL_V.name)), reads.sample
+    strength = depth
+    if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
+        strength = depth / tile[0]
+        texel = (texel[0], texel[1] * (tile[1] / tile[0]))
+        squeeze = g.combine(1.0, tile[0] / tile[1], 0.0)
+
+        def read(q):
+            return reads.sample(g.vmath("MULTIPLY_ADD", q - uv_hit, squeeze, uv_hit))
+
+    local = normal_from_height(g, read, uv_hit, scheme=normal_scheme, texel=texel, strength=strength)
+    lx, ly, lz = g.separate(local)
+    return g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
+
+
+def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
+          clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
+          interpolation="Linear", spare_stages="freeze"):
+    """Fill ``tree`` with the tracer for these options (see the module docstring)."""
+    normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
+    core.check_spare_stages(spare_stages)
+    source = _height_source(check_height_source(height), interpolation, clamp_uv)
+    _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
+    g = Graph(tree)
+    uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
+
+    # the view ray in tangent space and its parallax p (UV per unit of height)
+    t, b, n, view = _tangent_frame(g, uv_map)
+    e = _to_tangent(g, view, t, b, n)
+    tile = _scene_tile(g, t, b) if depth_units == "SCENE" else None
+    p = _parallax(g, e, depth, tile)
+    if lod:
+        p = _lod_fade(g, p)
+    reads = _Reads(g, source, clamp_uv, p, ref, uv0)
+
+    # search, refine, then what the hit shows
+    hit_b, f_b, w, uv = _linear_search(g, reads, e, max_steps, spare_stages)
+    hit, uv_hit = _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv)
     g.output("UV", uv_hit)
     g.output("Height", hit)
     g.output("Depth", (ref - hit) * depth)
-    if clamp_uv:
-        off = g.vmath("ABSOLUTE", uv_hit - (0.5, 0.5, 0.5))
-        ox, oy, _ = g.separate(off)
-        g.output("Alpha", 1.0 - g.greater(g.max(ox, oy), 0.5))
-    else:
-        g.output("Alpha", 1.0)
-
-    if shadow_steps:
-        light = _to_tangent(g, g.input("Light Direction"), t, b, n)
-        unit = g.normalize(light)
-        q = _parallax(g, unit, depth, tile)
-        rise = 1.0 - hit
-        sharp = g.input(SHARPNESS.name)
-
-        def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
-            up = v["rise"] * v["fraction"]
-            return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
-
-        def deeper(sg, v):
-            return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
-
-        def march(sg, along):  # samples differ only in constants: one group called per sample
-            worst = None
-            for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
-                constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
-                if worst is None:
-                    worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
-                else:
-                    worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads, deeper,
-                                    {"worst": worst, **along, **constants})["worst"]
-            return {"worst": worst}
-
-        along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
-        worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads}, march, along)["worst"]
-        lit = g.greater(unit.z, 0.0)
-        g.output("Shadow", (1.0 - g.clamp(worst)) * lit)
-    else:
-        g.output("Shadow", 1.0)
-
+    g.output("Alpha", _silhouette_alpha(g, uv_hit) if clamp_uv else 1.0)
+    frame = (t, b, n)
+    g.output("Shadow", _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps) if shadow_steps else 1.0)
     if normal_scheme is not None:
-        from .normals import normal_from_height
-
-        texel, read = (g.input(TEXEL_U.name), g.input(TEXEL_V.name)), sample
-        strength = depth
-        if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
-            strength = depth / tile[0]
-            texel = (texel[0], texel[1] * (tile[1] / tile[0]))
-            squeeze = g.combine(1.0, tile[0] / tile[1], 0.0)
-
-            def read(q):
-                return sample(g.vmath("MULTIPLY_ADD", q - uv_hit, squeeze, uv_hit))
-
-        local = normal_from_height(g, read, uv_hit, scheme=normal_scheme, texel=texel, strength=strength)
-        lx, ly, lz = g.separate(local)
-        world = g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
-        g.output("Normal", world)
+        g.output("Normal", _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme))
     return tree
 
 
-def ensure_pom_group(height, *, name=GROUP_NAME, max_steps=32, refinement="pom", refine_steps=4,
-                     depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-                     uv_map="UVMap", interpolation="Linear", spare_stages="freeze"):
-    """The node group ``name`` for these options: reused when unchanged, rebuilt in place otherwise."""
+def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
+           depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze"):
+    """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
+    relief) for these options: reused when unchanged, rebuilt in place otherwise."""
+    height = demo_height_group() if height is None else height
     check_height_source(height)
     core.check_spare_stages(spare_stages)
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
@@ -389,16 +408,16 @@ def ensure_pom_group(height, *, name=GROUP_NAME, max_steps=32, refinement="pom",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages)
 
-    def build(tree):
-        build_pom(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
-                  depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
-                  normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-                  spare_stages=spare_stages)
+    def build_tracer(tree):
+        build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
+              depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
+              normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
+              spare_stages=spare_stages)
 
-    return ensure_group(name, options, build)
+    return TECHNIQUE.ensure(options, build_tracer, name)
 
 
-def pom_node(tree, group, *, uv_map="UVMap"):
+def node(tree, group, *, uv_map="UVMap"):
     """A Group node of ``group`` in material ``tree`` with a UV Map node of ``uv_map`` on its UV
     (``""``: the active render UV map; pass the group's own ``uv_map``)."""
     uv = tree.nodes.new("ShaderNodeUVMap")
@@ -408,6 +427,9 @@ def pom_node(tree, group, *, uv_map="UVMap"):
     tree.links.new(uv.outputs["UV"], node.inputs["UV"])
     uv.location = (node.location.x - 200, node.location.y)
     return node
+
+
+ensure_pom_group, pom_node = ensure, node  # the names the benches call
 
 
 def demo_height_group(name="Bumpkit Demo Height"):

@@ -10,7 +10,7 @@ from bumpkit import render
 from bumpkit.addon.compat import new_material
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.osl_support import osl_source, script_node
-from bumpkit.node_groups.brick import KEYWORDS, PARAMS, brick_group, brick_node
+from bumpkit.node_groups.brick import PARAMS, ensure as brick_group, node as brick_node
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import assert_image_close, nonfinite_pixels
 from scenes import plane_grid
@@ -82,7 +82,7 @@ def _case_scene(cases, *, osl=False):
         sockets = {p.name: p.name for p in PARAMS}
     attributes = _packed_attributes(tree)
     for param in PARAMS:
-        tree.links.new(attributes[KEYWORDS[param.name]], node.inputs[sockets[param.name]])
+        tree.links.new(attributes[param.keyword], node.inputs[sockets[param.name]])
     planes = plane_grid([f"case{index}" for index in range(len(cases))], columns=columns, material=material)
     for plane, case in zip(planes, cases):
         _set_attributes(plane, case)

@@ -25,6 +25,8 @@ BPY_FREE = (
     "bumpkit.addon.patterns_osl",
     "bumpkit.addon.patchmap_command",
     "bumpkit.addon.normals_command",
+    "bumpkit.addon.pipelines.normals",  # Blender only to read images other than EXR
+    "bumpkit.addon.pipelines.patchmap",
     "bumpkit.addon.cli",
 )
 
@@ -55,8 +57,11 @@ print(json.dumps(failed))
 
 
 def core_modules():
+    """Every module of ``addon/core``, in its packages too (``core/patterns/spec.py``)."""
     folder = ROOT / "addon" / "core"
-    return sorted(f"bumpkit.addon.core.{p.stem}".removesuffix(".__init__") for p in folder.glob("*.py"))
+    parts = (p.relative_to(folder).with_suffix("").parts for p in folder.rglob("*.py"))
+    names = (".".join(("bumpkit.addon.core", *part)) for part in parts)
+    return sorted(name.removesuffix(".__init__") for name in names)
 
 
 def test_numpy_references_and_the_cli_import_without_blender():
