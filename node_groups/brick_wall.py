@@ -10,9 +10,13 @@ parallax-mapping approximation. In the sidebar it is the generator "Brick Wall"
 (:data:`GENERATORS`).
 """
 
+import hashlib
+import json
+
 import bpy
 
 from ..addon import compat
+from ..addon.tags import TAG
 from .brick import brick_group, brick_node
 from .graph import Param
 from .pom import ensure_pom_group, pom_node
@@ -56,7 +60,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
                      refine_steps=4, self_shadow=False, shadow_steps=8, light_direction=(0.3, -0.4, 1.0),
                      brick_roughness=BRICK_ROUGHNESS.default, mortar_roughness=MORTAR_ROUGHNESS.default,
                      normal_scheme=4, texel=TEXEL.default, uv_map="UVMap", aovs=False, height_source=None,
-                     dspatch=None, light=None, **brick_values):
+                     dspatch=None, light=None, bake_size=0, camera_rays_only=False, **brick_values):
     """Fill ``material``'s node tree; its node groups are named after the material.
 
     ``brick_values``: keywords of ``addon.core.brick.brick_field``; ``depth`` (UV units),
@@ -72,6 +76,11 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     ``mortar_intensity``, ``patch_seed`` and ``target``: ``"height"`` (traced, figure 4.14) or
     ``"normals"`` (the plain brick is traced, the normals see the patches, figure 4.13);
     ``target="height"`` with a ``height_source`` is refused (the source would hide the patches).
+    ``bake_size`` n > 0: trace the same height (patches included) baked by numpy into an n² float
+    image (see :func:`baked_height_image`), so a linear step reads one texel instead of running
+    the brick procedure; 0 traces the procedure itself.
+    ``camera_rays_only``: rays other than camera rays (reflections, bounced light, shadows) see a
+    plain Principled BSDF with the untraced brick colour; Cycles then skips the tracing for them.
     """
     for param, value in ((DEPTH, depth), (BRICK_ROUGHNESS, brick_roughness), (MORTAR_ROUGHNESS, mortar_roughness),
                          (TEXEL, texel)):
@@ -87,17 +96,27 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         raise ValueError(f"dspatch target='height' with height_source={source!r}: the patches vary the "
                          "procedural brick height, which height_source replaces; allowed are "
                          "target='normals' or no height_source")
+    if not (isinstance(bake_size, int) and (bake_size == 0 or 16 <= bake_size <= MAX_BAKE_SIZE)):
+        raise ValueError(f"bake_size={bake_size!r}: allowed are 0 (no bake) and whole numbers 16 to {MAX_BAKE_SIZE}")
+    if bake_size and height_source is not None:
+        raise ValueError(f"bake_size={bake_size} with height_source={getattr(height_source, 'name', height_source)!r}: "
+                         "the bake replaces the height source; allowed is one of them")
     name = material.name
     height = height_source or brick_group(f"{name} Height", height_only=True, **brick_values)
     varied = None
     if dspatch is not None:
         from .dspatch_variation import brick_variation_height
 
-        varied = brick_variation_height(options.pop("image"), options.pop("layout"), name=f"{name} DSPatch Height",
-                                        **options, **brick_values)
+        varied = brick_variation_height(options["image"], options["layout"], name=f"{name} DSPatch Height",
+                                        **_variation_options(options), **brick_values)
         if target == "height":
             height = varied
             varied = None  # the tracer's own normals already see the patches
+    if bake_size:
+        from .normals import image_height_group
+
+        image = baked_height_image(name, brick_values, bake_size, dspatch if target == "height" else None)
+        height = image_height_group(image, interpolation="Linear", extension="REPEAT", name=f"{name} Baked Height")
     bricks = brick_group(f"{name} Brick", **brick_values)
     tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                               refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,
@@ -108,6 +127,8 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     output = tree.nodes.new("ShaderNodeOutputMaterial")
     bsdf = tree.nodes.new("ShaderNodeBsdfPrincipled")
     tree.links.new(bsdf.outputs["BSDF"], output.inputs["Surface"])
+    if camera_rays_only:
+        _camera_rays_only(tree, bsdf, output, bricks, uv_map, brick_roughness, mortar_roughness)
 
     trace = pom_node(tree, tracer, uv_map=uv_map)
     trace.inputs["Depth"].default_value = depth
@@ -162,7 +183,113 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     output.location = (600.0, 0.0)
     bsdf.location = (300.0, 0.0)
     material["bumpkit_brick_wall"] = True
+    if bake_size:
+        remove_stale_bakes(name, keep=image)
     return material
+
+
+def _variation_options(dspatch):
+    return {k: v for k, v in dspatch.items() if k not in ("image", "layout", "target")}
+
+
+def _camera_rays_only(tree, bsdf, output, bricks, uv_map, brick_roughness, mortar_roughness):
+    """Between ``bsdf`` and ``output``: a Mix Shader by Light Path "Is Camera Ray" whose other
+    input is a Principled BSDF with the brick's colour at the surface UV (no tracing). Cycles
+    skips the nodes that feed only the zero-weight branch, so other rays never trace."""
+    path = tree.nodes.new("ShaderNodeLightPath")
+    mix = tree.nodes.new("ShaderNodeMixShader")
+    plain = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = uv_map
+    brick = brick_node(tree, bricks, uv.outputs["UV"])
+    tree.links.new(brick.outputs["Color"], plain.inputs["Base Color"])
+    plain.inputs["Roughness"].default_value = 0.5 * (brick_roughness + mortar_roughness)
+    tree.links.new(path.outputs["Is Camera Ray"], mix.inputs["Fac"])
+    tree.links.new(plain.outputs["BSDF"], mix.inputs[1])
+    tree.links.new(bsdf.outputs["BSDF"], mix.inputs[2])
+    tree.links.new(mix.outputs["Shader"], output.inputs["Surface"])
+    mix.location, path.location, plain.location = (450.0, 0.0), (300.0, 250.0), (300.0, 600.0)
+
+
+# ------------------------------------------------------------------------------------------
+# the height baked into an image (one texture read per tracing step)
+
+MAX_BAKE_SIZE = 4096
+BAKE_KIND = "brick_height"  # the tag of a baked brick height image
+
+
+def bake_signature(brick_values, size, dspatch=None):
+    """The options a baked height depends on, as text (its hash names the image)."""
+    from .brick import _values
+
+    parts = {"brick": _values(brick_values), "size": size}
+    if dspatch is not None:
+        from ..addon.images import first_channel
+
+        image = dspatch["image"]
+        pixels = first_channel(image, param="dspatch image")
+        parts["dspatch"] = {"layout": list(_layout(dspatch["layout"])), **_variation_options(dspatch),
+                            "pixels": hashlib.sha1(pixels.tobytes()).hexdigest()}
+    return json.dumps(parts, sort_keys=True, default=str)
+
+
+def _layout(layout):
+    from .dspatch_variation import check_layout
+
+    return tuple(check_layout(layout))[:3]
+
+
+def bake_height(brick_values, size, dspatch=None):
+    """The brick height (with its DSPatch variation when ``dspatch`` is given, as
+    :func:`build_brick_wall` takes it) at the pixel centres of a ``size``² image, (size, size)
+    float32, row 0 at the top: the numpy reference of the procedural height group."""
+    from ..addon.core.brick import brick_field, pixel_centre_uv, vary_bricks
+
+    u, v = pixel_centre_uv(size, size)
+    values = {k: v for k, v in brick_values.items() if k not in ("brick_color", "mortar_color")}
+    field = brick_field(u, v, **values)
+    if dspatch is None:
+        return field["height"]
+    from ..addon.images import first_channel
+    from .dspatch_variation import INTENSITY, MORTAR_INTENSITY, PATCH_SEED
+
+    columns, rows, patch = _layout(dspatch["layout"])
+    heights = first_channel(dspatch["image"], param="dspatch image")
+    height, _ = vary_bricks(field, heights, columns, rows, patch,
+                            intensity=dspatch.get("intensity", INTENSITY.default),
+                            mortar_intensity=dspatch.get("mortar_intensity", MORTAR_INTENSITY.default),
+                            seed=dspatch.get("patch_seed", PATCH_SEED.default))
+    return height
+
+
+def baked_height_image(material_name, brick_values, size, dspatch=None):
+    """The packed float image of :func:`bake_height` for these options: an image baked earlier
+    for the same options is reused (found by its signature), else a new one is baked and named
+    after the material and the options' hash. Images Bumpkit did not bake are never touched."""
+    import bpy
+
+    from ..addon.images import float_image
+    from ..addon.tags import tag
+
+    signature = bake_signature(brick_values, size, dspatch)
+    for image in bpy.data.images:
+        if image.get(TAG) == BAKE_KIND and image.get("bumpkit_signature") == signature and image.library is None:
+            return image
+    digest = hashlib.sha1(signature.encode()).hexdigest()[:10]
+    image = tag(float_image(f"{material_name} Height {size} {digest}", bake_height(brick_values, size, dspatch)),
+                BAKE_KIND)
+    image["bumpkit_signature"] = signature
+    image["bumpkit_material"] = material_name
+    return image
+
+
+def remove_stale_bakes(material_name, keep):
+    """Remove this material's earlier height bakes that nothing uses any more (not ``keep``)."""
+    import bpy
+
+    for image in [i for i in bpy.data.images if i.get(TAG) == BAKE_KIND and i.get("bumpkit_material") == material_name]:
+        if image != keep and image.users == 0 and image.library is None:
+            bpy.data.images.remove(image)
 
 
 # ------------------------------------------------------------------------------------------
@@ -174,6 +301,19 @@ MIN_STEPS = Param("Min Steps", 8, 1, 256, unit="steps", description="linear sear
                   socket_type="NodeSocketInt")
 SHADOW_STEPS = Param("Shadow Steps", 0, 0, 64, unit="steps", description="self-shadow samples (0 = off)",
                      socket_type="NodeSocketInt")
+BAKE_SIZES = ("512", "1024", "2048")
+CAMERA_RAYS_ONLY = Param("Camera Rays Only", False, 0, 1, socket_type="NodeSocketBool",
+                         description="Cycles: reflections and bounced light see the bricks untraced (faster "
+                                     "where much indirect light hits the wall)")
+
+
+def _height_choice():
+    from ..addon.generators import Choice
+
+    return Choice("Height", (("PROCEDURAL", "Procedural", "trace the brick procedure itself (exact at any size)"),
+                             *((size, f"Baked {size}²", f"trace the brick height baked into a {size}² float image: "
+                                                        "one texture read per step") for size in BAKE_SIZES)),
+                  "PROCEDURAL", "what each tracing step reads")
 
 
 def _generator_build(material, values, backend, light):
@@ -186,7 +326,8 @@ def _generator_build(material, values, backend, light):
                      max_steps=int(values[MAX_STEPS.name]), self_shadow=shadow_steps > 0,
                      shadow_steps=max(shadow_steps, 1), brick_roughness=values[BRICK_ROUGHNESS.name],
                      mortar_roughness=values[MORTAR_ROUGHNESS.name], texel=values[TEXEL.name], light=light,
-                     uv_map="", **brick)  # "": the object's active UV map, whatever its name
+                     bake_size=0 if values["Height"] == "PROCEDURAL" else int(values["Height"]),
+                     camera_rays_only=bool(values[CAMERA_RAYS_ONLY.name]), uv_map="", **brick)  # "": the object's active UV map, whatever its name
 
 
 def _generators():
@@ -201,7 +342,7 @@ def _generators():
                       description="Procedural brick traced with parallax occlusion mapping: per-brick colour, "
                                   "mortar colour and roughness, optional self-shadow",
                       options=(*sidebar_params, DEPTH, MIN_STEPS, MAX_STEPS, SHADOW_STEPS, BRICK_ROUGHNESS,
-                               MORTAR_ROUGHNESS, TEXEL),
+                               MORTAR_ROUGHNESS, TEXEL, _height_choice(), CAMERA_RAYS_ONLY),
                       build=_generator_build, uses_light=True, icon="MOD_BUILD"),)
 
 

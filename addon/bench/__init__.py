@@ -32,6 +32,7 @@ TECHNIQUES = {
     "pom": ".pom",
     "patterns": ".patterns",
     "brick": ".brick",
+    "cost": ".cost",
 }
 
 
