@@ -61,13 +61,8 @@ CASES = {
                             "height": "brick"},
     "brick_wall baked 1024": {"kind": "generator", "key": "brick_wall", "values": {"Height": "1024"},
                               "other": {}, "height": "brick"},
-    "brick_wall baked 2048": {"kind": "generator", "key": "brick_wall", "values": {"Height": "2048"},
-                              "other": {"Height": "1024"}, "height": "brick"},
     "brick_wall camera rays only": {"kind": "generator", "key": "brick_wall",
                                     "values": {"Camera Rays Only": True}, "other": {}, "height": "brick"},
-    "brick_wall baked 1024 camera rays only": {"kind": "generator", "key": "brick_wall",
-                                               "values": {"Height": "1024", "Camera Rays Only": True},
-                                               "other": {}, "height": "brick"},
     "parallax": {"kind": "generator", "key": "parallax", "values": {}, "other": {"Max Steps": 128},
                  "height": "demo"},
     "parallax heaviest": {"kind": "generator", "key": "parallax",
@@ -309,7 +304,8 @@ def _tracer_node(material):
 
 def hit_uv(material, resolution):
     """Exact-mode render of the hit UV (traced, or the displaced surface's) and the flat surface
-    UV under each pixel centre: ((H, W, 2), (H, W, 2)), or ``None`` when nothing is traced."""
+    UV at each pixel centre the plane covers in both: ((N, 2), (N, 2)), or ``None`` when
+    nothing is traced."""
     from .. import render
 
     tree = material.node_tree
@@ -328,12 +324,14 @@ def hit_uv(material, resolution):
         render.aov_output(tree, surface, "surface_uv")
         aovs["surface_uv"] = "COLOR"
     result = render.render(aovs=aovs, resolution=resolution, exact=True)
+    covered = result.alpha > 0.5
     hit_pixels = result.aovs["hit_uv"][..., :2]
     if surface is None:  # displacement: the flat surface UV is the same scene without it
-        flat = _flat_uv(resolution)
+        flat, flat_covered = _flat_uv(resolution)
+        covered &= flat_covered
     else:
         flat = result.aovs["surface_uv"][..., :2]
-    return hit_pixels, flat
+    return hit_pixels[covered], flat[covered]
 
 
 def _flat_uv(resolution):
@@ -348,7 +346,8 @@ def _flat_uv(resolution):
     plane.data.materials.clear()
     plane.data.materials.append(material)
     tree.links.new(_surface_uv_socket(tree), emission.inputs["Color"])
-    return render.render(resolution=resolution, exact=True).combined[..., :2]
+    result = render.render(resolution=resolution, exact=True)
+    return result.combined[..., :2], result.alpha > 0.5
 
 
 def view_vector():
@@ -428,12 +427,12 @@ def cycles_worker(case, resolution, fidelity):
     scene = bpy_scene()
     scene.render.film_transparent = False
 
-    def once():
+    def once(samples=SAMPLES):
         start = time.perf_counter()
-        render.render(exact=False, resolution=resolution, samples=SAMPLES)
+        render.render(exact=False, resolution=resolution, samples=samples)
         return time.perf_counter() - start
 
-    once()  # warm-up: kernels loaded, images and geometry prepared once
+    once(1)  # warm-up (one sample is enough): kernels loaded, images and geometry prepared once
     result["seconds"] = min(once(), once())
     result["peak_rss_mb"] = peak_rss_mb()
     height_name = CASES[case].get("height")
@@ -556,6 +555,7 @@ def rows(quick):
         print(f"cost: {case} (cycles)", file=sys.stderr, flush=True)
         try:
             measured[case] = run_case(case, "cycles", resolution, fidelity=True)
+            print(f"cost: {case} {measured[case]}", file=sys.stderr, flush=True)
         except RuntimeError as error:  # one broken case must not cost the whole run
             print(error, file=sys.stderr, flush=True)
     cases = tuple(case for case in cases if case in measured)
