@@ -77,7 +77,7 @@ CASES = {
                                "other": {}},
     "micro_paint": {"kind": "generator", "key": "micro_paint", "values": {}, "other": {"Samples": "24"}},
     "micro_paint heaviest": {"kind": "generator", "key": "micro_paint", "values": {"Samples": "24"}, "other": {}},
-    "pattern_2d": {"kind": "generator", "key": "pattern_2d", "values": {}, "other": {"Pattern": "sine_stripes"}},
+    "pattern_2d": {"kind": "generator", "key": "pattern_2d", "values": {}, "other": {"Pattern": "sine_and_holes"}},
     "raytraced_pattern": {"kind": "generator", "key": "raytraced_pattern", "values": {},
                           "other": {"Shadows": True}},
     "raytraced_pattern heaviest": {"kind": "generator", "key": "raytraced_pattern", "values": {"Shadows": True},
