@@ -37,6 +37,7 @@ TECHNIQUES = {
     "patterns": ".patterns",
     "brick": ".brick",
     "build": ".build",
+    "cost": ".cost",
 }
 
 
