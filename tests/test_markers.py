@@ -2,6 +2,7 @@
 """conftest keeps the markers honest: a numpy test that touches Blender's data fails, and so does
 a test that renders without the render marker, in this process or in a child process."""
 
+import os
 import re
 import shutil
 import subprocess
@@ -64,7 +65,9 @@ def test_unmarked_renders_and_numpy_tests_that_touch_blender_fail(tmp_path):
     shutil.copytree(TESTS / "render_probe", tmp_path / "render_probe", ignore=shutil.ignore_patterns("__pycache__"))
     (tmp_path / "test_sample.py").write_text(SAMPLE)
     command = [sys.executable, "-m", "pytest", "test_sample.py", "-p", "no:cacheprovider", "-rA"]
-    run = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    # pytest prints summary lines whole (so each message twice) where CI or BUILD_NUMBER is set
+    env = {k: v for k, v in os.environ.items() if k not in ("CI", "BUILD_NUMBER")}
+    run = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=env)
     outcomes = {}  # a test can pass its call and then fail in teardown, where the render check is
     for outcome, test in re.findall(r"^(PASSED|FAILED|ERROR) test_sample.py::(\w+)", run.stdout, re.M):
         outcomes.setdefault(test, set()).add(outcome)
