@@ -486,8 +486,13 @@ def _is_light(_settings, obj):
 def _rebuild_after_undo(*_args):
     """Undo can return to a step saved while a rebuild was still waiting: rebuild what differs."""
     for material in bpy.data.materials:
-        if (material.get(TAG) and material.library is None and material.bumpkit.generator
-                and material.get(BUILT) != settings_signature(material)):
+        if not (material.get(TAG) and material.library is None and material.bumpkit.generator):
+            continue
+        try:
+            changed = material.get(BUILT) != settings_signature(material)
+        except ValueError:  # made by a generator that is not registered now: leave it as it is
+            continue
+        if changed:
             _on_change(material.bumpkit, bpy.context)
 
 

@@ -12,7 +12,7 @@ import bpy
 
 from . import cli
 
-MODULES = (  # e.g. ".operators", ".panels": technique issues add theirs here
+MODULES = (  # registered in this order, unregistered in reverse
     ".ui",
     ".backend_follow",  # after .ui, which registers the materials' settings
     ".assets",

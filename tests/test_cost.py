@@ -7,6 +7,7 @@ import pytest
 
 import bumpkit
 from bumpkit import render
+from bumpkit.addon import compat
 from bumpkit.addon import generators as gen
 from bumpkit.addon.bench import cost
 from bumpkit.node_groups import brick_wall
@@ -80,8 +81,7 @@ def test_node_counts_see_nested_groups():
     tree = bpy.data.node_groups.new("Inner", "ShaderNodeTree")
     tree.nodes.new("ShaderNodeMath")
     tree.nodes.new("ShaderNodeMath")
-    material = bpy.data.materials.new("Counted")
-    outer = material.node_tree
+    outer = compat.new_material("Counted").node_tree
     outer.nodes.clear()
     for _ in range(3):
         outer.nodes.new("ShaderNodeGroup").node_tree = tree

@@ -212,6 +212,13 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
     assert status == 2 and "--size=18: must be 2^m + 1" in stderr
     assert not bundle.exists()
     assert (tmp_path / "output" / "red.exr").read_bytes() == b"the user's render"
+    project = tmp_path / "project"  # a folder of the user's that already holds a file of that name
+    (project / "scenes").mkdir(parents=True)
+    (project / "scenes" / scene.name).write_text("# the user's own scene\n")
+    status, _, stderr = farm("render", scene, "--bundle", project)
+    assert status == 2 and f"scenes/{scene.name} exists with other content; pass --overwrite" in stderr
+    assert (project / "scenes" / scene.name).read_text() == "# the user's own scene\n"
+    assert not (project / "template.yaml").exists()
 
 
 def test_normal_maps_of_several_heights_bake_as_tasks_equal_to_bake_normals(tmp_path):

@@ -9,6 +9,7 @@ a format string with the FEATURE_BUNDLE_1 extension, so the timeout is passed to
 own commands instead and the template needs no extension.
 """
 
+import filecmp
 import shutil
 from pathlib import Path
 
@@ -104,11 +105,17 @@ def validate(job_template, bundle, values):
         raise ValueError(f"job template: {' '.join(lines[-2:])}") from None
 
 
-def existing_template(bundle, overwrite):
-    """Refuse a folder that already holds a job bundle, unless ``overwrite``."""
+def existing_template(bundle, overwrite, copies=()):
+    """Refuse a folder that already holds a job bundle, or a file that one of ``copies`` ((source,
+    path in the bundle) pairs) would replace by other content, unless ``overwrite``."""
     path = Path(bundle) / TEMPLATE_NAME
     if path.exists() and not overwrite:
         raise ValueError(f"--bundle={str(bundle)!r}: already holds {TEMPLATE_NAME}; pass --overwrite to replace it")
+    for source, relative in copies if not overwrite else ():
+        target = Path(bundle) / relative
+        if target.exists() and not filecmp.cmp(source, target, shallow=False):
+            raise ValueError(f"--bundle={str(bundle)!r}: {relative} exists with other content; "
+                             "pass --overwrite to replace it")
     parent = Path(bundle).resolve().parent
     if not parent.is_dir():
         raise ValueError(f"--bundle={str(bundle)!r}: the folder {str(parent)!r} does not exist")

@@ -191,7 +191,7 @@ def input_copies(paths, folder, param, suffixes):
 
 def finish(args, job_template, copies, values):
     """Validate, write the bundle, and run it when asked."""
-    jb.existing_template(args.bundle, args.overwrite)
+    jb.existing_template(args.bundle, args.overwrite, copies)
     jb.validate(job_template, Path(args.bundle).resolve(), values)
     path = jb.write_bundle(args.bundle, job_template, copies, values)
     steps = ", ".join(f"{s['name']} ({task_count(s)} tasks)" for s in job_template["steps"])
