@@ -139,7 +139,10 @@ def run(args):
         print(f"{path}: generated tables are out of date; run python -m bumpkit docs")
         return 1
     if not args.check:
-        path.write_text(fresh, encoding="utf-8")
+        from .files import atomic_output
+
+        with atomic_output(path) as tmp:  # an interrupted write leaves the README as it was
+            tmp.write_text(fresh, encoding="utf-8")
         print(f"updated {path}")
     stale = uncited_figures(fresh)
     for techniques, figures in stale.items():
