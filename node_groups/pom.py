@@ -142,10 +142,10 @@ def cone_map_group(image, *, interpolation="Linear", extension="REPEAT"):
 CONE_MAP_KIND = "cone_map"  # the tag of a cone map image baked from a height image
 
 
-def cone_map_image(height, *, wrap=True, owner=""):
+def cone_map_image(height, *, wrap=True, owner="", kind="conservative"):
     """The packed float cone map of the height image ``height`` (its first channel in red, the
-    cone ratios of ``core.cone`` in green), baked by numpy: an earlier bake of the same pixels and
-    options is reused (found by its signature, a hash of both), else a new one is made, tagged
+    cone ratios of ``core.cone`` of ``kind`` in green), baked by numpy: an earlier bake of the same
+    pixels and options is reused (found by its signature, a hash of both), else a new one is made, tagged
     and marked as ``owner``'s (a material name, for :func:`remove_stale_cone_maps`). ``wrap``:
     the height tiles (REPEAT), else it ends at the tile (EXTEND)."""
     import hashlib
@@ -153,16 +153,18 @@ def cone_map_image(height, *, wrap=True, owner=""):
     import bpy
     import numpy as np
 
-    from ..addon.core.cone import cone_map
+    from ..addon.core.cone import check_kind, cone_map
     from .images import first_channel, float_image
     from .tags import TAG, tag
 
+    check_kind(kind)
     pixels = first_channel(height, param="Height Image")
-    signature = hashlib.sha1(pixels.tobytes() + repr((pixels.shape, bool(wrap), "cone map 1")).encode()).hexdigest()
+    options = repr((pixels.shape, bool(wrap), "cone map 1", kind)).encode()
+    signature = hashlib.sha1(pixels.tobytes() + options).hexdigest()
     for image in bpy.data.images:
         if image.get(TAG) == CONE_MAP_KIND and image.get("bumpkit_signature") == signature and image.library is None:
             return image
-    packed = cone_map(pixels, wrap=wrap, param=f"Height Image {height.name!r}")
+    packed = cone_map(pixels, wrap=wrap, param=f"Height Image {height.name!r}", kind=kind)
     rgb = np.concatenate([packed, np.zeros_like(packed[..., :1])], -1)
     # names fit Blender 4.2's 63 bytes, the reader group's ("Bumpkit Cones …") included
     image = tag(float_image(f"{height.name[:30]} Cones {signature[:10]}", rgb), CONE_MAP_KIND)

@@ -147,3 +147,55 @@ def test_the_cone_search_needs_cones_and_frozen_spare_stages():
         pom.trace(sample, uv, view, search="cones")
     with pytest.raises(ValueError, match="spare_stages='halve' with search='cone'"):
         pom.trace(sample, uv, view, search="cone", sample_cone=sample, spare_stages="halve")
+
+
+def crossings_inside_cones(heights, ratios, count=20000, samples=600, seed=0):
+    """Per random downward ray from a random height on a random cone's axis to that cone's
+    boundary (any heading, 0.01 to 30 UV units sideways per unit of height): how often it
+    crosses the bilinear surface, (count,) int."""
+    sample, cones = pom.bilinear_sampler(heights), pom.bilinear_sampler(ratios)
+    rng = np.random.default_rng(seed)
+    uv = rng.random((count, 2)).astype(np.float32)
+    ground, ratio = sample(uv), cones(uv)
+    above = (rng.random(count) * (1.2 - ground)).astype(np.float32)
+    heading = rng.random(count) * 2 * math.pi
+    sideways = (10 ** rng.uniform(-2, 1.5, count)).astype(np.float32)
+    drop = ratio * above / (ratio + sideways)  # to the cone's boundary
+    step = np.stack([np.cos(heading), np.sin(heading)], -1) * (drop * sideways)[:, None]
+    crossings, was_above = np.zeros(count, int), None
+    for t in np.linspace(0, 1, samples):
+        point = (uv + t * step).astype(np.float32)
+        now_above = ground + above - t * drop > sample(point)
+        if was_above is not None:
+            crossings += now_above != was_above
+        was_above = now_above
+    return crossings
+
+
+def test_no_downward_ray_inside_a_relaxed_cone_leaves_the_relief_again():
+    heights = rough_field()
+    relaxed = cone.cone_ratios(heights, kind="relaxed")
+    crossings = crossings_inside_cones(heights, relaxed)
+    assert (crossings <= 1).all()
+    assert (crossings == 1).mean() < 0.01  # most such rays stay above the surface all along
+
+
+def test_a_relaxed_cone_reaches_over_faces_turned_towards_its_apex():
+    """A flat block of height 1 on a floor: conservative cones on the floor end at the block's
+    face, relaxed ones reach further (the face and the flat top cannot be left by a ray heading in,
+    only its edges beside it), though not by much; nowhere is a relaxed cone narrower."""
+    heights = np.zeros((64, 64), np.float32)
+    heights[20:41, 20:41] = 1.0
+    conservative = cone.cone_ratios(heights, wrap=False)
+    relaxed = cone.cone_ratios(heights, wrap=False, kind="relaxed")
+    assert (relaxed >= conservative).all()
+    assert conservative[30, 15] == pytest.approx(4 / 64)  # narrowed to its neighbour 4 texels from the face
+    assert relaxed[30, 15] == pytest.approx(5 / 64)  # the edge texel (25, 20) beside it, narrowed likewise
+    floor = heights == 0
+    assert np.median(relaxed[floor] / conservative[floor]) > 1.1
+    assert (relaxed[21:40, 21:40] == np.float32(cone.CONE_MAX)).all()  # nothing higher than the top
+
+
+def test_a_cone_kind_is_one_of_two():
+    with pytest.raises(ValueError, match=r"^kind='loose': allowed are conservative, relaxed$"):
+        cone.cone_map(np.zeros((4, 4)), kind="loose")

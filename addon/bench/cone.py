@@ -5,13 +5,14 @@ The scenes of the tracing bench (:mod:`.pom`: a plane of one relief image under 
 camera at a real angle, the exact bilinear cast as the truth, errors in texels), at a larger
 pixel budget (``RESOLUTION``, 256² pixels) so that a render's fixed cost does not hide the
 tracing: the POM node group in Cycles with 32 linear steps + secant against the cone search
-(cone map of :mod:`..core.cone`) at ``CONE_STAGES`` stages + secant, every render timed as the
+(conservative and relaxed cone maps of :mod:`..core.cone`, ``KINDS``) at ``CONE_STAGES`` stages +
+secant, every render timed as the
 best of ``REPEAT`` renders in rounds after a warm-up round, next to the plane emitting its plain UV
 (the render's cost without tracing). Reliefs ``fbm256``, ``fbm1024``, ``brick``, ``walls`` at
 45°, 70° and 85°.
 
-``readme_tables``: per scene, the fewest cone stages whose p95 and p99 are at most linear's,
-and their render time over linear's.
+``readme_tables``: per scene and cone kind, the fewest cone stages whose p95 and p99 are at most
+linear's, and their render time over linear's.
 """
 
 import time
@@ -22,15 +23,17 @@ from .pom import (PLANE, REFINEMENTS, _clear_scene, camera_rays, cast_bilinear, 
 
 ERROR_METRIC = "uv_error_texels_p99"
 RESOLUTION = (256, 256)
-LINEAR = (32, "linear")
+LINEAR = (32, "linear", None)
 CONE_STAGES = (8, 12, 16, 24, 32)
+KINDS = ("conservative", "relaxed")
 RELIEFS = ("fbm256", "fbm1024", "brick", "walls")
 VIEWS = (45.0, 70.0, 85.0)
 REPEAT = 5
 
 
-def variant_name(steps, search):
-    return f"{'cone ' if search == 'cone' else ''}{steps}+secant"
+def variant_name(steps, search, kind=None):
+    prefix = {None: "", "conservative": "cone ", "relaxed": "relaxed cone "}[kind if search == "cone" else None]
+    return f"{prefix}{steps}+secant"
 
 
 def _plain_uv(plane):
@@ -44,7 +47,7 @@ def _plain_uv(plane):
 
 
 def scene_rows(name, view, variants, *, pixels, repeat):
-    """The exact truth, a plain-UV row and one node-group row per (steps, search) of one
+    """The exact truth, a plain-UV row and one node-group row per (steps, search, cone kind) of one
     orthographic scene. The renders are timed in rounds (every variant once a round, the first
     round a warm-up), so that a load on the machine weighs on all of them alike; best of ``repeat``."""
     import bpy
@@ -65,16 +68,16 @@ def scene_rows(name, view, variants, *, pixels, repeat):
     yield row("truth", "exact", scene, {"nan_pixels": 0}, time.perf_counter() - start)
     edges = relief.edges()
     built = [("plain UV", None, _plain_uv(plane), {})]
-    for steps, search in variants:
-        height = relief.blender_cone_map() if search == "cone" else relief.blender_height()
+    for steps, search, kind in variants:
+        height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
         group = node_material(plane, height, steps, "secant", search=search)
         params = {"steps": steps, "min_steps": max(1, steps // 4), "refinement": "secant",
                   "refine_steps": REFINEMENTS["secant"], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}
         if search == "cone":
-            params["cone_bake_seconds"] = relief.cone_seconds
-        built.append((variant_name(steps, search), steps, plane.active_material, params))
+            params.update(cone_kind=kind, cone_bake_seconds=relief.cone_seconds)
+        built.append((variant_name(steps, search, kind), steps, plane.active_material, params))
     best, last = {}, {}
     for round_ in range(repeat + 1):
         for variant, _, material, _ in built:
@@ -94,7 +97,8 @@ def scene_rows(name, view, variants, *, pixels, repeat):
 def rows(quick):
     pixels = 64 * 64 if quick else RESOLUTION[0] * RESOLUTION[1]
     grid = [("fbm256", 70.0)] if quick else [(name, view) for name in RELIEFS for view in VIEWS]
-    variants = (LINEAR,) + tuple((steps, "cone") for steps in ((8, 16) if quick else CONE_STAGES))
+    variants = (LINEAR,) + tuple((steps, "cone", kind) for kind in KINDS
+                                 for steps in ((8, 16) if quick else CONE_STAGES))
     from .. import render
 
     render.reset()
@@ -114,9 +118,13 @@ PLOTS = {f"-{name}": ("uv_error_texels_p99", f"{name}, orthographic, 70°, 256²
          for name in RELIEFS}
 
 
-def equal_error(report):
-    """Per scene (relief, view): (linear row, the cheapest cone row with p95 and p99 at most
-    linear's or None, every cone row)."""
+def _kind(r):
+    return r["params"].get("cone_kind", "conservative")  # rows from before the relaxed bake
+
+
+def equal_error(report, kind="conservative"):
+    """Per scene (relief, view): (linear row, the cheapest cone row of ``kind`` with p95 and p99
+    at most linear's or None, every cone row of ``kind``, the plain UV's seconds)."""
     scenes = {}
     for r in report["rows"]:
         if r["backend"] == "nodes":
@@ -124,9 +132,10 @@ def equal_error(report):
     out = {}
     for key, found in scenes.items():
         linear = next((r for r in found if r["params"].get("search") == "linear"), None)
-        cones = sorted((r for r in found if r["params"].get("search") == "cone"), key=lambda r: r["params"]["steps"])
+        cones = sorted((r for r in found if r["params"].get("search") == "cone" and _kind(r) == kind),
+                       key=lambda r: r["params"]["steps"])
         plain = next((r for r in found if r["variant"] == "plain UV"), None)
-        if linear is None:
+        if linear is None or not cones:
             continue
         m = linear["metrics"]
         matching = [r for r in cones if r["metrics"]["uv_error_texels_p95"] <= m["uv_error_texels_p95"]
@@ -141,15 +150,16 @@ def readme_tables(report):
     from . import figure
 
     lines = []
-    for (relief, view), (linear, match, cones, plain) in sorted(equal_error(report).items()):
+    scenes = sorted((key, kind, found) for kind in KINDS for key, found in equal_error(report, kind).items())
+    for (relief, view), kind, (linear, match, cones, plain) in scenes:
         m = linear["metrics"]
         shown = match or min(cones, key=lambda r: r["metrics"]["uv_error_texels_p99"])
         stages = str(shown["params"]["steps"]) if match else f'none (least p99: {shown["params"]["steps"]})'
         tracing = (shown["seconds"] - plain) / max(linear["seconds"] - plain, 1e-9)
-        lines.append([relief, f"{view:g}°", f'{figure(m["uv_error_texels_p95"])} / {figure(m["uv_error_texels_p99"])}',
+        lines.append([relief, f"{view:g}°", kind, f'{figure(m["uv_error_texels_p95"])} / {figure(m["uv_error_texels_p99"])}',
                       f'{linear["seconds"]:.3g} ({plain:.3g})', stages,
                       f'{figure(shown["metrics"]["uv_error_texels_p95"])} / {figure(shown["metrics"]["uv_error_texels_p99"])}',
                       f'{shown["seconds"] / linear["seconds"]:.2f} ({tracing:.2f})'])
-    header = ["relief", "view", "linear 32+secant p95 / p99", "linear s (plain UV s)", "cone stages at ≤ p95 and p99",
+    header = ["relief", "view", "cones", "linear 32+secant p95 / p99", "linear s (plain UV s)", "cone stages at ≤ p95 and p99",
               "cone p95 / p99", "cone s / linear s (less the plain UV s)"]
     return {"equal": markdown_table(header, lines)}

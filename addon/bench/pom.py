@@ -173,7 +173,7 @@ class Relief:
     name: str
     image: np.ndarray = None
     path: str = None  # the EXR of ``image`` (written once per process)
-    _cones: np.ndarray = None
+    _cones: dict = None
     cone_seconds: float = None
 
     @property
@@ -189,30 +189,32 @@ class Relief:
         """numpy ``sample_height``, as the shaders read it (linear, clamped to the tile)."""
         return core.demo_height if self.image is None else core.bilinear_sampler(self.image, wrap=False)
 
-    def cones(self):
-        """(H, W) cone ratios of ``image`` (``core.cone``, not tiling: the rays are clamped to the
-        tile), baked once per process; the bake's seconds in ``cone_seconds``."""
-        if self.image is not None and self._cones is None:
+    def cones(self, kind="conservative"):
+        """(H, W) cone ratios of ``kind`` of ``image`` (``core.cone``, not tiling: the rays are
+        clamped to the tile), baked once per process; the last bake's seconds in ``cone_seconds``."""
+        self._cones = {} if self._cones is None else self._cones
+        if self.image is not None and kind not in self._cones:
             from ..core.cone import cone_ratios
 
             start = time.perf_counter()
-            self._cones = cone_ratios(self.image, wrap=False)
+            self._cones[kind] = cone_ratios(self.image, wrap=False, kind=kind)
             self.cone_seconds = time.perf_counter() - start
-        return self._cones
+        return self._cones.get(kind)
 
     def cone(self):
         """numpy ``sample_cone`` of the relief's cone ratios (read like its heights)."""
         return core.bilinear_sampler(self.cones(), wrap=False)
 
-    def blender_cone_map(self):
-        """The relief's cone map as a loaded EXR image: height in red, cone ratios in green."""
+    def blender_cone_map(self, kind="conservative"):
+        """The relief's cone map as a loaded EXR image: height in red, cone ratios of ``kind`` in green."""
         import bpy
 
         from ..exr import write_exr
 
-        path = str(Path(self.blender_height().filepath).with_name(f"{self.name}-cones.exr"))
+        suffix = "cones" if kind == "conservative" else f"{kind}-cones"
+        path = str(Path(self.blender_height().filepath).with_name(f"{self.name}-{suffix}.exr"))
         if not Path(path).exists():
-            write_exr(path, {"R": self.image, "G": self.cones(), "B": np.zeros_like(self.image)})
+            write_exr(path, {"R": self.image, "G": self.cones(kind), "B": np.zeros_like(self.image)})
         image = bpy.data.images.load(path, check_existing=True)
         image.colorspace_settings.name = "Non-Color"
         return image
