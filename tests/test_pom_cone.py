@@ -15,13 +15,13 @@ from test_pom_nodes import AOVS, _assert_uv_close, _frame_aovs, _near_ties, _pla
 OPTIONS = dict(depth=0.08, min_steps=4, max_steps=12, refinement="secant", refine_steps=2)
 
 
-def cone_field(size=40):
-    """A cone map (size, size, 2) of hills, texel noise and a one-texel wall."""
+def cone_field(size=40, kind="conservative"):
+    """A cone map (size, size, 2) of ``kind`` of hills, texel noise and a one-texel wall."""
     rng = np.random.default_rng(3)
     y, x = np.mgrid[0:size, 0:size] / size
     heights = 0.45 + 0.3 * np.sin(2 * np.pi * x) * np.sin(2 * np.pi * y) + 0.15 * rng.random((size, size))
     heights[size // 2, 4: size - 4] = 1.0
-    return cone.cone_map(heights.astype(np.float32))
+    return cone.cone_map(heights.astype(np.float32), kind=kind)
 
 
 def _exr_image(tmp_path, packed):
@@ -49,9 +49,13 @@ def _samplers(packed):
 
 
 @pytest.mark.osl
+@pytest.mark.parametrize("kind", cone.KINDS)
 @pytest.mark.parametrize("backend", ["nodes", "osl"])
-def test_cone_search_matches_numpy_in_nodes_and_osl(tmp_path, backend):
-    packed = cone_field()
+def test_cone_search_matches_numpy_in_nodes_and_osl(tmp_path, backend, kind):
+    """Either kind of cone map (core.cone) is traced by the same cone search."""
+    packed = cone_field(kind=kind)
+    if kind == "relaxed":  # the relaxed cones are wider somewhere, so the map tells the kinds apart
+        assert (packed[..., 1] > cone_field()[..., 1] * 1.01).mean() > 0.02
     image = _exr_image(tmp_path, packed)
     group = builder.ensure(image, name="POM cone", search="cone", max_steps=OPTIONS["max_steps"],
                            refinement="secant", refine_steps=2)
