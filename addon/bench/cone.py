@@ -6,7 +6,8 @@ camera at a real angle, the exact bilinear cast as the truth, errors in texels),
 pixel budget (``RESOLUTION``, 256² pixels) so that a render's fixed cost does not hide the
 tracing: the POM node group in Cycles with 32 linear steps + secant against the cone search
 (conservative and relaxed cone maps of :mod:`..core.cone`, ``KINDS``) at ``CONE_STAGES`` stages +
-secant, every render timed as the
+secant with Min Steps a quarter of them, and at ``FIXED_STAGES`` with Min Steps equal to the
+stages (the step Δ, and with it the least drop, then fine at every view), every render timed as the
 best of ``REPEAT`` renders in rounds after a warm-up round, next to the plane emitting its plain UV
 (the render's cost without tracing). Reliefs ``fbm256``, ``fbm1024``, ``brick``, ``walls`` at
 45°, 70° and 85°.
@@ -23,17 +24,24 @@ from .pom import (PLANE, REFINEMENTS, _clear_scene, camera_rays, cast_bilinear, 
 
 ERROR_METRIC = "uv_error_texels_p99"
 RESOLUTION = (256, 256)
-LINEAR = (32, "linear", None)
-CONE_STAGES = (8, 12, 16, 24, 32)
+LINEAR = (32, "linear", None, 8)
+CONE_STAGES = (8, 12, 16, 24, 32)  # Min Steps a quarter of them, as linear's 8 of 32
+FIXED_STAGES = (8, 10, 12)  # Min Steps = Max Steps: Δ and the least drop the same at every view
 KINDS = ("conservative", "relaxed")
 RELIEFS = ("fbm256", "fbm1024", "brick", "walls")
 VIEWS = (45.0, 70.0, 85.0)
 REPEAT = 5
 
 
-def variant_name(steps, search, kind=None):
+def min_steps(steps):
+    """The Min Steps of the variants by default: a quarter of the stages."""
+    return max(1, steps // 4)
+
+
+def variant_name(steps, search, kind=None, least=None):
     prefix = {None: "", "conservative": "cone ", "relaxed": "relaxed cone "}[kind if search == "cone" else None]
-    return f"{prefix}{steps}+secant"
+    fixed = f" min {least}" if least not in (None, min_steps(steps)) else ""
+    return f"{prefix}{steps}+secant{fixed}"
 
 
 def _plain_uv(plane):
@@ -68,16 +76,16 @@ def scene_rows(name, view, variants, *, pixels, repeat):
     yield row("truth", "exact", scene, {"nan_pixels": 0}, time.perf_counter() - start)
     edges = relief.edges()
     built = [("plain UV", None, _plain_uv(plane), {})]
-    for steps, search, kind in variants:
+    for steps, search, kind, least in variants:
         height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
-        group = node_material(plane, height, steps, "secant", search=search)
-        params = {"steps": steps, "min_steps": max(1, steps // 4), "refinement": "secant",
+        group = node_material(plane, height, steps, "secant", search=search, min_steps=least)
+        params = {"steps": steps, "min_steps": least, "refinement": "secant",
                   "refine_steps": REFINEMENTS["secant"], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}
         if search == "cone":
             params.update(cone_kind=kind, cone_bake_seconds=relief.cone_seconds)
-        built.append((variant_name(steps, search, kind), steps, plane.active_material, params))
+        built.append((variant_name(steps, search, kind, least), steps, plane.active_material, params))
     best, last = {}, {}
     for round_ in range(repeat + 1):
         for variant, _, material, _ in built:
@@ -97,8 +105,10 @@ def scene_rows(name, view, variants, *, pixels, repeat):
 def rows(quick):
     pixels = 64 * 64 if quick else RESOLUTION[0] * RESOLUTION[1]
     grid = [("fbm256", 70.0)] if quick else [(name, view) for name in RELIEFS for view in VIEWS]
-    variants = (LINEAR,) + tuple((steps, "cone", kind) for kind in KINDS
-                                 for steps in ((8, 16) if quick else CONE_STAGES))
+    variants = (LINEAR,) + tuple((steps, "cone", kind, least) for kind in KINDS
+                                 for steps, least in ([(8, 2), (8, 8)] if quick else
+                                                      [(n, min_steps(n)) for n in CONE_STAGES]
+                                                      + [(n, n) for n in FIXED_STAGES]))
     from .. import render
 
     render.reset()
@@ -154,12 +164,13 @@ def readme_tables(report):
     for (relief, view), kind, (linear, match, cones, plain) in scenes:
         m = linear["metrics"]
         shown = match or min(cones, key=lambda r: r["metrics"]["uv_error_texels_p99"])
-        stages = str(shown["params"]["steps"]) if match else f'none (least p99: {shown["params"]["steps"]})'
+        count = f'{shown["params"]["steps"]} (min {shown["params"]["min_steps"]})'
+        stages = count if match else f"none (least p99: {count})"
         tracing = (shown["seconds"] - plain) / max(linear["seconds"] - plain, 1e-9)
         lines.append([relief, f"{view:g}°", kind, f'{figure(m["uv_error_texels_p95"])} / {figure(m["uv_error_texels_p99"])}',
                       f'{linear["seconds"]:.3g} ({plain:.3g})', stages,
                       f'{figure(shown["metrics"]["uv_error_texels_p95"])} / {figure(shown["metrics"]["uv_error_texels_p99"])}',
                       f'{shown["seconds"] / linear["seconds"]:.2f} ({tracing:.2f})'])
-    header = ["relief", "view", "cones", "linear 32+secant p95 / p99", "linear s (plain UV s)", "cone stages at ≤ p95 and p99",
+    header = ["relief", "view", "cones", "linear 32+secant p95 / p99", "linear s (plain UV s)", "cone stages (Min Steps) at ≤ p95 and p99",
               "cone p95 / p99", "cone s / linear s (less the plain UV s)"]
     return {"equal": markdown_table(header, lines)}

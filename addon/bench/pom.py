@@ -449,9 +449,9 @@ def _depth_values(depth, depth_units):
     return (depth, (1.0, 1.0)) if depth_units == "UV" else (depth * PLANE, (PLANE, PLANE))
 
 
-def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear"):
+def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None):
     """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
-    ``height`` is a cone map image)."""
+    ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``)."""
     from .. import render
     from ...node_groups import pom as builder
 
@@ -462,7 +462,7 @@ def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV
     material, tree, emission = render.emission_material(f"nodes {label}", obj=plane)
     node = builder.pom_node(tree, group)
     value, tile = _depth_values(depth, depth_units)
-    values = {"Depth": value, "Min Steps": max(1, steps // 4)}
+    values = {"Depth": value, "Min Steps": min_steps or max(1, steps // 4)}
     if depth_units == "SCENE":
         values.update({"Tile Size U": tile[0], "Tile Size V": tile[1]})
     for key, value in values.items():
