@@ -101,3 +101,21 @@ def test_brick_wall_baked_height_searched_by_cones(addon):
     assert cone_maps() == []
     with pytest.raises(ValueError, match=r"search='cone' with bake_size=0: allowed is a baked height"):
         brick_wall.build_brick_wall(material, search="cone")
+
+
+def test_the_cone_map_cache_is_keyed_by_the_bake_kind():
+    """A relaxed bake of a height is another cached image than its conservative bake; the same
+    kind again is the same image; an unknown kind is refused before anything is baked."""
+    heights = hills()
+    heights[10, 4:28] = 1.0  # a wall, so that the relaxed cones differ from the conservative ones
+    height = float_image("Artist height", heights)
+    conservative = pom.cone_map_image(height, owner="M")
+    relaxed = pom.cone_map_image(height, owner="M", kind="relaxed")
+    assert relaxed != conservative and pom.cone_map_image(height, owner="M", kind="relaxed") == relaxed
+    assert cone_maps() == sorted([conservative.name, relaxed.name])
+    packed = np.empty((32, 32, 4), np.float32)
+    relaxed.pixels.foreach_get(packed.ravel())
+    np.testing.assert_array_equal(packed[::-1, :, 1], cone.cone_ratios(first_channel(height), kind="relaxed"))
+    with pytest.raises(ValueError, match=r"^kind='loose': allowed are conservative, relaxed$"):
+        pom.cone_map_image(height, kind="loose")
+    assert len(cone_maps()) == 2
