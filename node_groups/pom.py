@@ -343,11 +343,13 @@ def _cone_search(g, reads, e, p, max_steps):
     return searched["h"], searched["f"], searched["w"], None
 
 
-def _linear_search(g, reads, e, max_steps, spare_stages):
+def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     """The linear search: ``max_steps`` stages from h = 1 down by Δ while above the surface.
 
     Returns the bracket's lower end b, f(b), the bracket width w and the UV at b (``None``
-    when the stages do not carry it).
+    when the stages do not carry it); with ``stops`` (``spare_stages`` "freeze"), a list of
+    these after each stage k of ``stops`` and, last, after every stage. A frozen stage keeps its
+    state exactly, so the bracket after stage k of a ray that has hit is the final one.
     """
     delta = _step_size(g, e, max_steps)
     minus_delta = -delta if spare_stages == "freeze" else None
@@ -373,10 +375,14 @@ def _linear_search(g, reads, e, max_steps, spare_stages):
         return {"h": h, "f": h - sample(uv), "uv": uv}
 
     halve = spare_stages == "halve"
-    searched = g.repeat(max_steps, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads.options}, stage,
-                        state={"h": h, "f": f, **({"w": w} if halve else {})},
-                        shared={**reads.ray, **({} if halve else {"minus_delta": minus_delta})})
-    return searched["h"], searched["f"], searched.get("w", w), searched.get("uv")
+    searched, done, brackets = {"h": h, "f": f, **({"w": w} if halve else {})}, 0, []
+    for k in (*stops, max_steps):
+        searched = g.repeat(k - done, STAGE_GROUP_NAME, {"spare_stages": spare_stages, **reads.options}, stage,
+                            state={key: searched[key] for key in ("h", "f", "w") if key in searched},
+                            shared={**reads.ray, **({} if halve else {"minus_delta": minus_delta})})
+        done = k
+        brackets.append((searched["h"], searched["f"], searched.get("w", w), searched.get("uv")))
+    return brackets if stops else brackets[-1]
 
 
 def _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv):
@@ -483,15 +489,52 @@ def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme):
     return g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
 
 
+def check_stops(stops, max_steps, search="linear", spare_stages="freeze"):
+    """Refuse ``stops`` that are not rising whole numbers from 1 to below ``max_steps``, or that
+    come with a search other than the linear one with frozen spare stages."""
+    stops = list(stops)
+    if not (all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k < max_steps for k in stops)
+            and stops == sorted(set(stops))):
+        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 1 to {max_steps - 1} "
+                         "(below max_steps)")
+    if stops and (search, spare_stages) != ("linear", "freeze"):
+        raise ValueError(f"stops={stops!r} with search={search!r}, spare_stages={spare_stages!r}: "
+                         "allowed only with search 'linear' and spare_stages 'freeze'")
+    return tuple(stops)
+
+
+def _stop_outputs(k, shadow_steps, normal_scheme):
+    """The outputs after stage ``k`` of ``stops``: (name, socket type, description)."""
+    outputs = [(f"Go {k}", "NodeSocketFloat", "1 while the ray has not hit"),
+               (f"UV {k}", "NodeSocketVector", "traced UV"),
+               (f"Height {k}", "NodeSocketFloat", "ray height at the hit"),
+               (f"Alpha {k}", "NodeSocketFloat", "0 where a clamped ray leaves the tile")]
+    if normal_scheme is not None:
+        outputs.append((f"Normal {k}", "NodeSocketVector", "world-space normal at the hit"))
+    if shadow_steps:
+        outputs.append((f"Shadow {k}", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"))
+    return [(name, kind, f"{description}, as it stands after stage {k}") for name, kind, description in outputs]
+
+
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-          interpolation="Linear", spare_stages="freeze", search="linear"):
-    """Fill ``tree`` with the tracer for these options (see the module docstring)."""
+          interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+    """Fill ``tree`` with the tracer for these options (see the module docstring).
+
+    ``stops`` (rising stage numbers below ``max_steps``; linear search, frozen spare stages):
+    besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
+    and the hit refined from the bracket as it stands after stage k ("UV k", "Height k", "Alpha
+    k", "Normal k", "Shadow k"), so that Cycles can skip the later stages of a ray that has hit
+    (:func:`early_out_shader`)."""
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    stops = check_stops(stops, max_steps, search, spare_stages)
     source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
+    for k in stops:
+        for name, kind, description in _stop_outputs(k, shadow_steps, normal_scheme):
+            add_socket(tree, name, "OUTPUT", kind, description=description)
     g = Graph(tree)
     uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
 
@@ -505,32 +548,45 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
 
     # search, refine, then what the hit shows
-    if search == "cone":
-        hit_b, f_b, w, uv = _cone_search(g, reads, e, p, max_steps)
-    else:
-        hit_b, f_b, w, uv = _linear_search(g, reads, e, max_steps, spare_stages)
-    hit, uv_hit = _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv)
-    g.output("UV", uv_hit)
-    g.output("Height", hit)
-    g.output("Depth", (ref - hit) * depth)
-    g.output("Alpha", _silhouette_alpha(g, uv_hit) if clamp_uv else 1.0)
     frame = (t, b, n)
-    g.output("Shadow", _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps) if shadow_steps else 1.0)
-    if normal_scheme is not None:
-        g.output("Normal", _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme))
+
+    def shown(bracket, suffix=""):  # the outputs of the hit refined in one bracket
+        hit, uv_hit = _refine(g, reads, refinement, refine_steps, *bracket)
+        g.output(f"UV{suffix}", uv_hit)
+        g.output(f"Height{suffix}", hit)
+        g.output(f"Alpha{suffix}", _silhouette_alpha(g, uv_hit) if clamp_uv else 1.0)
+        if shadow_steps:
+            g.output(f"Shadow{suffix}", _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps))
+        if normal_scheme is not None:
+            g.output(f"Normal{suffix}", _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme))
+        return hit
+
+    if search == "cone":
+        brackets = [_cone_search(g, reads, e, p, max_steps)]
+    else:
+        brackets = _linear_search(g, reads, e, max_steps, spare_stages, stops) if stops else \
+            [_linear_search(g, reads, e, max_steps, spare_stages)]
+    for k, bracket in zip(stops, brackets):
+        g.output(f"Go {k}", g.greater(bracket[1], 0.0))
+        shown(bracket, f" {k}")
+    hit = shown(brackets[-1])
+    g.output("Depth", (ref - hit) * depth)
+    if not shadow_steps:
+        g.output("Shadow", 1.0)
     return tree
 
 
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear"):
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
-    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`)."""
+    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    stops = check_stops(stops, max_steps, search, spare_stages)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
         _height_source(height, interpolation, clamp_uv, search)  # refuses a group before anything is built
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
@@ -538,15 +594,44 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    refinement=refinement, refine_steps=refine_steps if refinement in ("binary", "secant") else 0,
                    depth_units=depth_units, clamp_uv=bool(clamp_uv), shadow_steps=shadow_steps, lod=bool(lod),
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-                   spare_stages=spare_stages, **({"search": search} if search != "linear" else {}))
+                   spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
+                   **({"stops": list(stops)} if stops else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-              spare_stages=spare_stages, search=search)
+              spare_stages=spare_stages, search=search, stops=stops)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
+
+
+CYCLES_CLOSURES = 64  # Cycles' closures per shader (it warns past them); a Principled BSDF counts
+PRINCIPLED_CLOSURES = 12  # (scene/graph.cpp, ShaderGraph::get_num_closures)
+
+
+def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
+    """The stages after which a Cycles shader of ``branches`` Principled BSDFs stops
+    (:func:`early_out_shader`): evenly from a quarter of ``max_steps`` by eighths (32 steps:
+    8, 12, 16, 20), where the bench's rays hit at 45° to 70° (the step count by view angle
+    uses 15 to 24 of 32 stages with Min Steps 8)."""
+    stops = sorted({round(max_steps * (2 + i) / 8) for i in range(branches - 1)} - {0})
+    return tuple(k for k in stops if k < max_steps)
+
+
+def early_out_shader(g, trace, stops, shade, last):
+    """Cycles' shader of a tracer built with ``stops``: after each stage k a Mix Shader with
+    factor "Go k" chooses between ``shade(k)`` (the shader of the hit after stage k) and the
+    shader of the later stages, the last of them ``last`` (of the hit after every stage).
+
+    Cycles' SVM compiles the nodes that feed only one input of a Mix Shader behind a jump taken
+    when that input's weight is zero (scene/svm.cpp, SVMCompiler::generate_multi_closure), so a
+    shading point runs the stages up to the first stop after its hit and one refinement and
+    shading, and skips the rest; the result is the single chain's, bit for bit."""
+    shader = last
+    for k in reversed(stops):
+        shader = g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, f"Go {k}"), 1: shade(k), 2: shader}), "Shader")
+    return shader
 
 
 def _check_search(search, spare_stages):

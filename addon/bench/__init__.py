@@ -41,6 +41,7 @@ TECHNIQUES = {
     "cost": ".cost",
     "flakes": ".flakes",
     "cone": ".cone",
+    "early-out": ".early_out",
 }
 
 

@@ -432,16 +432,38 @@ def _first_root(A, B, C, length):
 
 
 # materials ----------------------------------------------------------------------------------------
-def _traced_material(tree, emission, uv, alpha):
-    """Emit the traced UV where ``alpha`` is 1 and nothing (transparent) where it is 0."""
+def _traced_shader(tree, emission, uv, alpha):
+    """The shader emitting the traced UV where ``alpha`` is 1 and nothing (transparent) where it is 0."""
     tree.links.new(uv, emission.inputs["Color"])
-    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
     mix = tree.nodes.new("ShaderNodeMixShader")
     transparent = tree.nodes.new("ShaderNodeBsdfTransparent")
     tree.links.new(alpha, mix.inputs["Fac"])
     tree.links.new(transparent.outputs[0], mix.inputs[1])
     tree.links.new(emission.outputs[0], mix.inputs[2])
-    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    return mix.outputs[0]
+
+
+def _traced_material(tree, emission, uv, alpha):
+    """Emit the traced UV where ``alpha`` is 1 and nothing (transparent) where it is 0."""
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    tree.links.new(_traced_shader(tree, emission, uv, alpha), output.inputs["Surface"])
+
+
+def _early_out_material(tree, emission, node, stops):
+    """:func:`_traced_material` through the tracer's early-out branches (``pom.early_out_shader``)."""
+    from ...node_groups import pom as builder
+    from ...node_groups.graph import Graph, S
+
+    g = Graph(tree)
+
+    def shade(k):
+        branch = tree.nodes.new("ShaderNodeEmission")
+        branch.inputs["Strength"].default_value = 1.0
+        return S(g, _traced_shader(tree, branch, node.outputs[f"UV {k}"], node.outputs[f"Alpha {k}"]))
+
+    last = S(g, _traced_shader(tree, emission, node.outputs["UV"], node.outputs["Alpha"]))
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    tree.links.new(builder.early_out_shader(g, node, stops, shade, last).socket, output.inputs["Surface"])
 
 
 def _depth_values(depth, depth_units):
@@ -449,16 +471,19 @@ def _depth_values(depth, depth_units):
     return (depth, (1.0, 1.0)) if depth_units == "UV" else (depth * PLANE, (PLANE, PLANE))
 
 
-def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None):
+def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None,
+                  stops=()):
     """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
-    ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``)."""
+    ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
+    early-out branches after these stages, ``pom.early_out_shader``)."""
     from .. import render
     from ...node_groups import pom as builder
 
-    label = f"{search} {refinement} {steps} {depth_units}"
+    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops)
     group = builder.ensure_pom_group(height, name=f"POM bench {height.name} {label}",
                                      max_steps=steps, refinement=refinement, refine_steps=REFINEMENTS[refinement],
-                                     depth_units=depth_units, clamp_uv=True, interpolation="Linear", search=search)
+                                     depth_units=depth_units, clamp_uv=True, interpolation="Linear", search=search,
+                                     stops=stops)
     material, tree, emission = render.emission_material(f"nodes {label}", obj=plane)
     node = builder.pom_node(tree, group)
     value, tile = _depth_values(depth, depth_units)
@@ -467,7 +492,10 @@ def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV
         values.update({"Tile Size U": tile[0], "Tile Size V": tile[1]})
     for key, value in values.items():
         node.inputs[key].default_value = value
-    _traced_material(tree, emission, node.outputs["UV"], node.outputs["Alpha"])
+    if stops:
+        _early_out_material(tree, emission, node, stops)
+    else:
+        _traced_material(tree, emission, node.outputs["UV"], node.outputs["Alpha"])
     return group
 
 

@@ -261,13 +261,14 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
     search, source = values.get("Search", "linear"), height
+    stops = pom.early_out_stops(int(values["Max Steps"])) if search == "linear" else ()
     if search == "cone":  # a height image's cone map, baked here and cached (pom.cone_map_image)
         source = pom.cone_map_image(height, wrap=not clamp_uv, owner=material.name)
     group = pom.ensure(
         source, name=f"Bumpkit POM ({material.name})", max_steps=int(values["Max Steps"]),
         refinement=values["Refinement"], refine_steps=4, clamp_uv=clamp_uv,
         shadow_steps=16 if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
-        uv_map="", search=search)  # "": the object's active UV map, whatever its name
+        uv_map="", search=search, stops=stops)  # "": the object's active UV map, whatever its name
     pom.remove_stale_cone_maps(material.name, keep=source)
     tree = material.node_tree
     shader, _ = _principled(tree)
@@ -279,7 +280,29 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     if texel_image is not None:
         node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value = pom.image_texel(texel_image)
     _shade_traced(tree, shader, node, values, light, traced_uv="UV", light_direction="Light Direction")
+    if stops:
+        _early_out(tree, shader, node, stops, values)
     return node
+
+
+def _early_out(tree, shader, node, stops, values):
+    """Cycles' own Material Output: the tracer's early-out branches (``pom.early_out_shader``),
+    one Principled BSDF each; EEVEE's keeps the one chain of every stage."""
+    from ...node_groups.graph import Graph, S
+
+    def shade(k):
+        branch = tree.nodes.new("ShaderNodeBsdfPrincipled")
+        _shade_traced(tree, branch, node, values, None, traced_uv=f"UV {k}", light_direction=None, suffix=f" {k}")
+        return S(g, branch.outputs["BSDF"])
+
+    g = Graph(tree)
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    output.target = "EEVEE"
+    cycles = tree.nodes.new("ShaderNodeOutputMaterial")
+    cycles.target = "CYCLES"
+    cycles.location = (300.0, -300.0)
+    last = S(g, shader.outputs["BSDF"])
+    tree.links.new(pom.early_out_shader(g, node, stops, shade, last).socket, cycles.inputs["Surface"])
 
 
 def _traced_material_osl(material, image, values, light):
@@ -306,10 +329,12 @@ def _traced_material_osl(material, image, values, light):
     return node
 
 
-def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_direction):
+def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_direction, suffix=""):
     """Wire a tracer ``node`` (group or OSL script; its UV output and light input named as given)
     into ``shader``: base colour from the Color Image at the traced UV, or grey shaded by the
-    height; times the self-shadow towards ``light`` when Shadows is on; normal and alpha."""
+    height; times the self-shadow towards ``light`` when Shadows is on; normal and alpha.
+    ``suffix``: read the outputs after one stage (" k", ``pom.build``'s stops); ``light_direction``
+    None: the light is already driven."""
     if values.get("Color Image") is not None:
         color = tree.nodes.new("ShaderNodeTexImage")
         color.image = values["Color Image"]
@@ -319,7 +344,7 @@ def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_directi
         ramp = tree.nodes.new("ShaderNodeValToRGB")
         low, high = ramp.color_ramp.elements
         low.color, high.color = (0.18, 0.17, 0.16, 1.0), (0.75, 0.72, 0.68, 1.0)
-        tree.links.new(node.outputs["Height"], ramp.inputs["Fac"])
+        tree.links.new(node.outputs[f"Height{suffix}"], ramp.inputs["Fac"])
         base = ramp.outputs["Color"]
     if values["Shadows"]:
         darken = tree.nodes.new("ShaderNodeMix")
@@ -327,12 +352,13 @@ def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_directi
         darken.blend_type = "MULTIPLY"
         darken.inputs["Factor"].default_value = 1.0
         tree.links.new(base, darken.inputs[6])
-        tree.links.new(node.outputs["Shadow"], darken.inputs[7])
+        tree.links.new(node.outputs[f"Shadow{suffix}"], darken.inputs[7])
         base = darken.outputs[2]
-        drive_light_direction(node.inputs[light_direction], light)
+        if light_direction is not None:
+            drive_light_direction(node.inputs[light_direction], light)
     tree.links.new(base, shader.inputs["Base Color"])
-    tree.links.new(node.outputs["Normal"], shader.inputs["Normal"])
-    tree.links.new(node.outputs["Alpha"], shader.inputs["Alpha"])
+    tree.links.new(node.outputs[f"Normal{suffix}"], shader.inputs["Normal"])
+    tree.links.new(node.outputs[f"Alpha{suffix}"], shader.inputs["Alpha"])
 
 
 def _build_parallax(material, values, backend, light):

@@ -1,0 +1,87 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Cycles' early-out branches of the linear search (pom.early_out_shader) in the Parallax and
+Roughened materials: they exist, and they render the image of the one chain of every stage."""
+
+import bpy
+import numpy as np
+import pytest
+
+from bumpkit import render
+from bumpkit.addon import generators as gen
+from bumpkit.node_groups import pom
+
+VALUES = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
+
+
+def _outputs(material):
+    return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+
+
+def _branch_factors(material):
+    """The "Go k" factors of the Mix Shaders down Cycles' output, and the shader at the bottom."""
+    outputs = _outputs(material)
+    assert sorted(outputs) == ["CYCLES", "EEVEE"]
+    shader, factors = outputs["CYCLES"].inputs["Surface"].links[0].from_node, []
+    while shader.bl_idname == "ShaderNodeMixShader":
+        factors.append(shader.inputs[0].links[0].from_socket.name)
+        assert shader.inputs[1].links[0].from_node.bl_idname == "ShaderNodeBsdfPrincipled"
+        shader = shader.inputs[2].links[0].from_node
+    return factors, shader
+
+
+def test_parallax_cycles_branches_render_the_one_chain_image(addon):
+    """With self-shadow, silhouette and secant: the branches (Cycles' output) against the chain
+    alone (EEVEE's output made the only one); rays hit before the first stop, between stops and
+    after the last (the Go flags as AOVs), so every branch is rendered."""
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
+    light = render.sun((0.9, 0.2, -0.3), strength=3.0)
+    render.world_color((0.2, 0.2, 0.22))
+    material, problems = gen.apply([plane], "parallax", VALUES, backend="NODES", light=light)
+    assert problems == []
+    stops = pom.early_out_stops(16)
+    assert stops == (4, 6, 8, 10)
+    factors, last = _branch_factors(material)
+    assert factors == [f"Go {k}" for k in stops]
+    assert last == _outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
+    branches = render.render(resolution=(48, 48)).combined
+
+    tree = material.node_tree
+    tracer = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and f"Go {stops[0]}" in n.outputs)
+    for k in stops:  # a separate render: AOVs make Cycles run what they read on every path
+        render.aov_output(tree, tracer.outputs[f"Go {k}"], f"go_{k}")
+    goes = render.render(resolution=(48, 48), aovs={f"go_{k}": "VALUE" for k in stops})
+    covered = goes.alpha > 0.5
+    going = [goes.aovs[f"go_{k}"][covered] for k in stops]
+    assert going[0].min() == 0.0 and going[-1].max() == 1.0  # some stop at the first stop, some go on past the last
+    assert ((going[0] == 1.0) & (going[-1] == 0.0)).any()  # some stop between them
+
+    tree.nodes.remove(_outputs(material)["CYCLES"])
+    _outputs(material)["EEVEE"].target = "ALL"
+    chain = render.render(resolution=(48, 48)).combined
+    assert chain[..., :3].max() > 0.05
+    difference = np.abs(branches - chain).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+
+
+def test_roughened_has_the_branches_and_the_cone_search_has_none(addon):
+    plane = render.uv_plane(size=2.0)
+    material, problems = gen.apply([plane], "roughened", {"Max Steps": 8, "Patch Size": "9"}, backend="NODES")
+    assert problems == []
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
+    height = bpy.data.images.new("height", 8, 8, float_buffer=True)
+    height.pixels.foreach_set(np.full(8 * 8 * 4, 0.5, dtype=np.float32))
+    material, problems = gen.apply([plane], "parallax", {"Height Image": height, "Search": "cone"}, backend="NODES")
+    assert problems == [] and list(_outputs(material)) == ["ALL"]
+
+
+@pytest.mark.parametrize("stops, message", [
+    ((4, 4), r"stops=\[4, 4\]: allowed are rising whole numbers 1 to 15 \(below max_steps\)"),
+    ((16,), r"stops=\[16\]: allowed are rising whole numbers 1 to 15"),
+    ((4,), r"stops=\[4\] with search='linear', spare_stages='halve': allowed only with"),
+])
+def test_bad_stops_are_refused_before_anything_is_built(stops, message):
+    spare = "halve" if stops == (4,) else "freeze"
+    with pytest.raises(ValueError, match=message):
+        pom.ensure(name="Refused", max_steps=16, stops=stops, spare_stages=spare)
+    assert "Refused" not in bpy.data.node_groups
