@@ -434,16 +434,18 @@ def _silhouette_alpha(g, uv_hit):
     return 1.0 - g.greater(g.max(ox, oy), 0.5)
 
 
-def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps):
+def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps, get=None):
     """The shadow factor towards Light Direction: the worst weighted penetration of the light
-    ray into the relief over ``shadow_steps`` samples from the hit (core.shadow_weights)."""
+    ray into the relief over ``shadow_steps`` samples from the hit (core.shadow_weights).
+    ``get(name)``: the tracer's input ``name`` (default ``g.input``)."""
     t, b, n = frame
+    get = get or g.input
     source, clamp_uv = reads.source, reads.clamp_uv
-    light = _to_tangent(g, g.input("Light Direction"), t, b, n)
+    light = _to_tangent(g, get("Light Direction"), t, b, n)
     unit = g.normalize(light)
     q = _parallax(g, unit, depth, tile)
     rise = 1.0 - hit
-    sharp = g.input(core.SHARPNESS.name)
+    sharp = get(core.SHARPNESS.name)
 
     def blocker(sg, sample, v):  # the weighted penetration of the light ray at one sample
         up = v["rise"] * v["fraction"]
@@ -469,12 +471,14 @@ def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps):
     return (1.0 - g.clamp(worst)) * lit
 
 
-def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme):
-    """The world normal of the height field at the hit (mirror of ``core.hit_normal``)."""
+def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme, get=None):
+    """The world normal of the height field at the hit (mirror of ``core.hit_normal``);
+    ``get`` as :func:`_self_shadow`."""
     from .normals import normal_from_height
 
     t, b, n = frame
-    texel, read = (g.input(core.TEXEL_U.name), g.input(core.TEXEL_V.name)), reads.sample
+    get = get or g.input
+    texel, read = (get(core.TEXEL_U.name), get(core.TEXEL_V.name)), reads.sample
     strength = depth
     if tile is not None:  # normal in units of lu: V neighbours placed lv / lu further (core.hit_normal)
         strength = depth / tile[0]
@@ -548,18 +552,37 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
 
     # search, refine, then what the hit shows
+    def hit_outputs(hg, reads, bracket, frame, depth, tile, get=None):  # of the hit refined in one bracket
+        hit, uv_hit = _refine(hg, reads, refinement, refine_steps, *bracket)
+        shown = {"UV": uv_hit, "Height": hit, "Alpha": _silhouette_alpha(hg, uv_hit) if clamp_uv else 1.0}
+        if shadow_steps:
+            shown["Shadow"] = _self_shadow(hg, reads, frame, depth, tile, uv_hit, hit, shadow_steps, get)
+        if normal_scheme is not None:
+            shown["Normal"] = _hit_normal(hg, reads, frame, depth, tile, uv_hit, normal_scheme, get)
+        return shown
+
+    inputs = [name for name in ("Light Direction", core.SHARPNESS.name) if shadow_steps] + \
+        [name for name in (core.TEXEL_U.name, core.TEXEL_V.name) if normal_scheme is not None]
     frame = (t, b, n)
 
-    def shown(bracket, suffix=""):  # the outputs of the hit refined in one bracket
-        hit, uv_hit = _refine(g, reads, refinement, refine_steps, *bracket)
-        g.output(f"UV{suffix}", uv_hit)
-        g.output(f"Height{suffix}", hit)
-        g.output(f"Alpha{suffix}", _silhouette_alpha(g, uv_hit) if clamp_uv else 1.0)
-        if shadow_steps:
-            g.output(f"Shadow{suffix}", _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps))
-        if normal_scheme is not None:
-            g.output(f"Normal{suffix}", _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme))
-        return hit
+    def called(hg, v):  # hit_outputs as one group that every stop calls: a rebuild stays short
+        return hit_outputs(hg, _Reads(hg, source, clamp_uv, v["p"], v["ref"], v["uv0"]), (v["h"], v["f"], v["w"], None),
+                           (v["t"], v["b"], v["n"]), v["depth"], (v["tile_u"], v["tile_v"]) if tile else None,
+                           lambda name: v[name])
+
+    def shown(bracket, suffix=""):
+        if stops:
+            values = {"h": bracket[0], "f": bracket[1], "w": bracket[2], "p": p, "ref": ref, "uv0": uv0, "t": t,
+                      "b": b, "n": n, "depth": depth, **({"tile_u": tile[0], "tile_v": tile[1]} if tile else {}),
+                      **{name: g.input(name) for name in inputs}}
+            options = {**reads.options, "refinement": refinement, "refine_steps": refine_steps,
+                       "shadow_steps": shadow_steps, "normal_scheme": normal_scheme, "tile": bool(tile)}
+            outputs = g.call(f"{GROUP_NAME} Hit", options, called, values)
+        else:
+            outputs = hit_outputs(g, reads, bracket, frame, depth, tile)
+        for name, value in outputs.items():
+            g.output(f"{name}{suffix}", value)
+        return outputs["Height"]
 
     if search == "cone":
         brackets = [_cone_search(g, reads, e, p, max_steps)]

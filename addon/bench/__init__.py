@@ -41,7 +41,7 @@ TECHNIQUES = {
     "cost": ".cost",
     "flakes": ".flakes",
     "cone": ".cone",
-    "early-out": ".early_out",
+    "early_out": ".early_out",
 }
 
 

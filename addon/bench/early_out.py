@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Bench of the linear search's early-out branches in Cycles (``bumpkit bench early-out``).
+"""Bench of the linear search's early-out branches in Cycles (``bumpkit bench early_out``).
 
 The cone bench's scenes (:mod:`.cone`: a plane of one relief image under an orthographic camera,
 the exact bilinear cast as the truth, 256² pixels, the best of ``REPEAT`` renders in rounds) with
@@ -36,7 +36,7 @@ def rows(quick):
 
 def readme_tables(report):
     """{"equal": per scene, the chain's and the branches' p95 / p99 and seconds} (block
-    ``bench:early-out-equal``)."""
+    ``bench:early_out-equal``)."""
     scenes = {}
     for r in report["rows"]:
         if r["backend"] == "nodes":
