@@ -41,6 +41,7 @@ TECHNIQUES = {
     "cost": ".cost",
     "flakes": ".flakes",
     "cone": ".cone",
+    "early_out": ".early_out",
 }
 
 
