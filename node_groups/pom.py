@@ -317,9 +317,11 @@ def _step_size(g, e, max_steps):
     return 1.0 / count
 
 
-def _cone_search(g, reads, e, p, max_steps):
+def _cone_search(g, reads, e, p, max_steps, stops=()):
     """The cone search (core docstring): ``max_steps`` stages from h = 1, each dropping by
-    max(c·f / (c + s), CONE_MIN_STEP·Δ) while above the surface. Returns b, f(b), the last drop w."""
+    max(c·f / (c + s), CONE_MIN_STEP·Δ) while above the surface. Returns b, f(b), the last drop w
+    and ``None`` (no UV carried); with ``stops``, a list of these after each stage k of ``stops``
+    and, last, after every stage (a frozen cone stage, too, keeps its state exactly)."""
     least = _step_size(g, e, max_steps) * core.CONE_MIN_STEP
     h = g.value(1.0, label="h = 1")
     height, cone = reads.sample_with_cone(reads.at(h))
@@ -337,10 +339,14 @@ def _cone_search(g, reads, e, p, max_steps):
         # the last drop: h - below while searching (w - 1 < it), kept once frozen (h - below = 0)
         return {"h": below, "f": below - height, "c": cone, "w": sg.max(h - below, state["w"] - go)}
 
-    searched = g.repeat(max_steps, CONE_STAGE_GROUP_NAME, reads.options, stage,
-                        state={"h": h, "f": h - height, "c": cone, "w": least},
-                        shared={**reads.ray, "minus_s": -g.length(p), "minus_least": -least})
-    return searched["h"], searched["f"], searched["w"], None
+    searched, done, brackets = {"h": h, "f": h - height, "c": cone, "w": least}, 0, []
+    shared = {**reads.ray, "minus_s": -g.length(p), "minus_least": -least}
+    for k in (*stops, max_steps):
+        searched = g.repeat(k - done, CONE_STAGE_GROUP_NAME, reads.options, stage,
+                            state={key: searched[key] for key in ("h", "f", "c", "w")}, shared=shared)
+        done = k
+        brackets.append((searched["h"], searched["f"], searched["w"], None))
+    return brackets if stops else brackets[-1]
 
 
 def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
@@ -493,17 +499,16 @@ def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme, get=None):
     return g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
 
 
-def check_stops(stops, max_steps, search="linear", spare_stages="freeze"):
+def check_stops(stops, max_steps, spare_stages="freeze"):
     """Refuse ``stops`` that are not rising whole numbers from 1 to below ``max_steps``, or that
-    come with a search other than the linear one with frozen spare stages."""
+    come with spare stages other than frozen ones (either search)."""
     stops = list(stops)
     if not (all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k < max_steps for k in stops)
             and stops == sorted(set(stops))):
         raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 1 to {max_steps - 1} "
                          "(below max_steps)")
-    if stops and (search, spare_stages) != ("linear", "freeze"):
-        raise ValueError(f"stops={stops!r} with search={search!r}, spare_stages={spare_stages!r}: "
-                         "allowed only with search 'linear' and spare_stages 'freeze'")
+    if stops and spare_stages != "freeze":
+        raise ValueError(f"stops={stops!r} with spare_stages={spare_stages!r}: allowed only with spare_stages 'freeze'")
     return tuple(stops)
 
 
@@ -525,7 +530,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
           interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
 
-    ``stops`` (rising stage numbers below ``max_steps``; linear search, frozen spare stages):
+    ``stops`` (rising stage numbers below ``max_steps``; frozen spare stages, either search):
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
     and the hit refined from the bracket as it stands after stage k ("UV k", "Height k", "Alpha
     k", "Normal k", "Shadow k"), so that Cycles can skip the later stages of a ray that has hit
@@ -533,7 +538,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
-    stops = check_stops(stops, max_steps, search, spare_stages)
+    stops = check_stops(stops, max_steps, spare_stages)
     source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
     for k in stops:
@@ -585,7 +590,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
         return outputs["Height"]
 
     if search == "cone":
-        brackets = [_cone_search(g, reads, e, p, max_steps)]
+        brackets = _cone_search(g, reads, e, p, max_steps, stops) if stops else [_cone_search(g, reads, e, p, max_steps)]
     else:
         brackets = _linear_search(g, reads, e, max_steps, spare_stages, stops) if stops else \
             [_linear_search(g, reads, e, max_steps, spare_stages)]
@@ -609,7 +614,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     check_height_source(height)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
-    stops = check_stops(stops, max_steps, search, spare_stages)
+    stops = check_stops(stops, max_steps, spare_stages)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
         _height_source(height, interpolation, clamp_uv, search)  # refuses a group before anything is built
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)

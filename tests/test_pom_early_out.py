@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Cycles' early-out branches of the linear search (pom.early_out_shader) in the Parallax and
+"""Cycles' early-out branches of the tracer's search (pom.early_out_shader) in the Parallax and
 Roughened materials: they exist, and they render the image of the one chain of every stage."""
 
 import bpy
@@ -29,15 +29,29 @@ def _branch_factors(material):
     return factors, shader
 
 
-def test_parallax_cycles_branches_render_the_one_chain_image(addon):
-    """With self-shadow, silhouette and secant: the branches (Cycles' output) against the chain
-    alone (EEVEE's output made the only one); rays hit before the first stop, between stops and
-    after the last (the Go flags as AOVs), so every branch is rendered."""
+def _height_image(size=32):
+    """Hills with texel noise and a one-texel wall: rays of the cone search hit at many stages."""
+    rng = np.random.default_rng(5)
+    y, x = np.mgrid[0:size, 0:size] / size
+    heights = 0.45 + 0.3 * np.sin(2 * np.pi * x) * np.sin(2 * np.pi * y) + 0.15 * rng.random((size, size))
+    heights[size // 2, 4: size - 4] = 1.0
+    image = bpy.data.images.new("heights", size, size, float_buffer=True)
+    image.pixels.foreach_set(np.repeat(heights.astype(np.float32).ravel(), 4))
+    return image
+
+
+@pytest.mark.parametrize("search", ["linear", "cone"])
+def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
+    """With self-shadow, silhouette and secant, either search (linear: the demo relief; cone: a
+    height image's cone map): the branches (Cycles' output) against the chain alone (EEVEE's
+    output made the only one); rays hit before the first stop, between stops and after the last
+    (the Go flags as AOVs), so every branch is rendered."""
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     render.world_color((0.2, 0.2, 0.22))
-    material, problems = gen.apply([plane], "parallax", VALUES, backend="NODES", light=light)
+    values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
+    material, problems = gen.apply([plane], "parallax", values, backend="NODES", light=light)
     assert problems == []
     stops = pom.early_out_stops(16)
     assert stops == (4, 6, 8, 10)
@@ -48,6 +62,8 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon):
 
     tree = material.node_tree
     tracer = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and f"Go {stops[0]}" in n.outputs)
+    stages = {n.node_tree.name for n in tracer.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"}
+    assert any(name.startswith(pom.CONE_STAGE_GROUP_NAME) for name in stages) == (search == "cone")
     for k in stops:  # a separate render: AOVs make Cycles run what they read on every path
         render.aov_output(tree, tracer.outputs[f"Go {k}"], f"go_{k}")
     goes = render.render(resolution=(48, 48), aovs={f"go_{k}": "VALUE" for k in stops})
@@ -64,21 +80,17 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon):
     assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
 
 
-def test_roughened_has_the_branches_and_the_cone_search_has_none(addon):
+def test_roughened_has_the_branches(addon):
     plane = render.uv_plane(size=2.0)
     material, problems = gen.apply([plane], "roughened", {"Max Steps": 8, "Patch Size": "9"}, backend="NODES")
     assert problems == []
     assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
-    height = bpy.data.images.new("height", 8, 8, float_buffer=True)
-    height.pixels.foreach_set(np.full(8 * 8 * 4, 0.5, dtype=np.float32))
-    material, problems = gen.apply([plane], "parallax", {"Height Image": height, "Search": "cone"}, backend="NODES")
-    assert problems == [] and list(_outputs(material)) == ["ALL"]
 
 
 @pytest.mark.parametrize("stops, message", [
     ((4, 4), r"stops=\[4, 4\]: allowed are rising whole numbers 1 to 15 \(below max_steps\)"),
     ((16,), r"stops=\[16\]: allowed are rising whole numbers 1 to 15"),
-    ((4,), r"stops=\[4\] with search='linear', spare_stages='halve': allowed only with"),
+    ((4,), r"stops=\[4\] with spare_stages='halve': allowed only with spare_stages 'freeze'"),
 ])
 def test_bad_stops_are_refused_before_anything_is_built(stops, message):
     spare = "halve" if stops == (4,) else "freeze"

@@ -261,7 +261,7 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
     search, source = values.get("Search", "linear"), height
-    stops = pom.early_out_stops(int(values["Max Steps"])) if search == "linear" else ()
+    stops = pom.early_out_stops(int(values["Max Steps"]))
     if search == "cone":  # a height image's cone map, baked here and cached (pom.cone_map_image)
         source = pom.cone_map_image(height, wrap=not clamp_uv, owner=material.name)
     group = pom.ensure(
