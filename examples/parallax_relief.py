@@ -14,7 +14,7 @@ def build(scene):
     bumpkit.register()
     sun = render.sun((0.5, 0.6, -0.5), strength=3.0)
     relief = render.uv_plane(size=1.4, name="Relief", location=(-0.75, 0.0, 0.0))
-    generators.apply([relief], "parallax", {"Depth": 0.08, "Max Steps": 48, "Refinement": "secant",
+    generators.apply([relief], "parallax", {"Demo Tiles": 1, "Depth": 0.08, "Max Steps": 48, "Refinement": "secant",
                                             "Shadows": True}, light=sun)
     rough = render.uv_plane(size=1.4, name="Patches", location=(0.75, 0.0, 0.0))
     generators.apply([rough], "roughened", {"Depth": 0.06, "Max Steps": 32, "Patch Size": "17", "Cells": 4.0,

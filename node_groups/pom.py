@@ -568,14 +568,17 @@ def node(tree, group, *, uv_map="UVMap"):
 ensure_pom_group, pom_node = ensure, node  # the names the benches call
 
 
-def demo_height_group(name="Bumpkit Demo Height"):
-    """The demo relief of ``core.pom.demo_height`` as a height source group (Vector "UV") → (Float "Height")."""
+def demo_height_group(name=None, *, tiles=1):
+    """The demo relief of ``core.pom.demo_height`` as a height source group (Vector "UV") → (Float "Height"),
+    repeated ``tiles`` times per UV unit (default name "Bumpkit Demo Height", with "×tiles" when repeated)."""
+    name = name or "Bumpkit Demo Height" + (f" ×{tiles:g}" if tiles != 1 else "")
 
     def build(tree):
         add_socket(tree, "UV", "INPUT", "NodeSocketVector")
         add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat")
         g = Graph(tree)
-        u, v, _ = g.separate(g.input("UV"))
+        uv = g.input("UV")
+        u, v, _ = g.separate(g.scale(uv, float(tiles)) if tiles != 1 else uv)
         x, y = g.fract(u), g.fract(v)
         dx, dy = x - 0.3, y - 0.6
         dome = g.math("SUBTRACT", 0.9, (dx * dx + dy * dy) * 6.0, clamp=True)
@@ -583,7 +586,15 @@ def demo_height_group(name="Bumpkit Demo Height"):
         ramp = g.abs(g.fract((x + y) * 2.0) * 2.0 - 1.0) * 0.15 + 0.15
         g.output("Height", g.max(g.max(dome, block), ramp))
 
-    return ensure_group(name, {"demo": 1}, build)
+    return ensure_group(name, {"demo": 1, **({"tiles": float(tiles)} if tiles != 1 else {})}, build)
+
+
+def demo_height_function(tiles=1):
+    """The OSL height function of the demo relief repeated ``tiles`` times per UV unit, for
+    :func:`osl_source` (``"demo"`` itself when not repeated)."""
+    if tiles == 1:
+        return "demo"
+    return f"float bumpkit_height_function(point uv) {{ return bumpkit_demo_height(uv * {float(tiles)!r}); }}"
 
 
 def osl_source(height_function=None):

@@ -388,11 +388,12 @@ def height_function(name, depth_out):
         values = _brick_values()
         depth_out.append(_brick_depth())
         return lambda q: brick_height(q[:, 0], q[:, 1], **values)
-    if name == "demo":
-        from ..generators.materials import PARALLAX_DEPTH
+    if name == "demo":  # the sidebar's demo relief: Demo Tiles repeats, Depth per repeat
+        from ..generators.materials import DEMO_TILES, PARALLAX_DEPTH
 
-        depth_out.append(PARALLAX_DEPTH.default)
-        return pom.demo_height
+        tiles = DEMO_TILES.default
+        depth_out.append(PARALLAX_DEPTH.default / tiles)
+        return lambda q: pom.demo_height(q, tiles)
     if name == "image":
         from ..core.brick import pixel_centre_uv
 

@@ -434,12 +434,15 @@ def closest_sampler(image, *, wrap=True):
     return sample
 
 
-def demo_height(uv):
+def demo_height(uv, tiles=1):
     """The demo relief of tests and benches, tiling: a smooth dome, a hard-edged block, a folded ramp.
 
-    ``uv`` (N, 2) → (N,) float32, in the operation order of the node group and the OSL twin.
+    ``uv`` (N, 2) → (N,) float32, in the operation order of the node group and the OSL twin;
+    ``tiles``: repeats of the relief per UV unit along U and V (the UV is scaled first).
     """
     uv = np.asarray(uv, F)
+    if tiles != 1:
+        uv = (uv * F(tiles)).astype(F)
     x = (uv[:, 0] - np.floor(uv[:, 0])).astype(F)
     y = (uv[:, 1] - np.floor(uv[:, 1])).astype(F)
     dx, dy = (x - F(0.3)).astype(F), (y - F(0.6)).astype(F)

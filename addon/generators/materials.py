@@ -168,6 +168,8 @@ def _build_pattern(material, values, backend, light):
     from .. import patterns_osl
 
     pattern = pattern_core.load(values["Pattern"])
+    if "Repeat" in values:  # raytraced patterns: cells per UV unit, times the preset's
+        pattern = {**pattern, "tiles": [tiles * values["Repeat"] for tiles in pattern["tiles"]]}
     shadows = bool(values.get("Shadows", False))
     name = f"BumpPattern {pattern['name']} ({material.name})"  # per material: each keeps its own options
     tree = material.node_tree
@@ -210,6 +212,11 @@ def _validate_pattern(values, backend):
 
 SHADOWS = Param("Shadows", False, 0, 1, description="darken where the relief itself hides the light (pick a Light)",
                 socket_type="NodeSocketBool")
+# The presets at the scale of the objects of a new file (the node groups and the benches keep
+# the preset's cells): a 2 m cube face spans 0.25 UV, so the rivets' 4 cells per UV unit, times
+# 4, put 4 × 4 rivets of about 30 cm on each face (a cell of 39 × 20 cm on a UV sphere of radius 1 m).
+PATTERN_REPEAT = Param("Repeat", 4.0, 0.25, 100.0, unit="× the preset's cells",
+                       description="how many times denser than the preset the cells repeat over the UV map")
 
 PATTERN_2D = Generator(
     key="pattern_2d", label="2D pattern", icon="TEXTURE",
@@ -220,7 +227,8 @@ PATTERN_2D = Generator(
 RAYTRACED_PATTERN = Generator(
     key="raytraced_pattern", label="Raytraced pattern", icon="TEXTURE",
     description="Bodies (spheres, cylinders, cones, boxes, tori) ray-traced per pixel below the surface",
-    options=(_preset_choice("raytraced", "rivets"), SHADOWS), build=_build_pattern, validate=_validate_pattern,
+    options=(_preset_choice("raytraced", "rivets"), PATTERN_REPEAT, SHADOWS), build=_build_pattern,
+    validate=_validate_pattern,
     backends=("nodes", "osl"),
     uses_light=True)
 
@@ -248,15 +256,22 @@ COLOR_IMAGE = ImageOption("Color Image", "base colour read at the traced UV; non
 PARALLAX_DEPTH = pom_core.UV_DEPTH
 SILHOUETTE = Param("Silhouette", False, 0, 1, description="transparent where the traced ray leaves the 0..1 tile",
                    socket_type="NodeSocketBool")
+# The demo relief at the scale of the objects of a new file (the node group and the benches keep
+# one relief per UV unit): a 2 m cube face spans 0.25 UV, so 8 repeats put 2 × 2 reliefs of 1 m
+# on each face (0.8 × 0.4 m on a UV sphere of radius 1 m); Depth is measured per repeat, so the
+# relief keeps its proportions at any count.
+DEMO_TILES = Param("Demo Tiles", 8, 1, 64, unit="per UV unit", socket_type="NodeSocketInt",
+                   description="repeats of the demo relief along U and V, Depth measured per repeat "
+                               "(without a Height Image)")
 
 
-def _traced_material(material, height, values, light, *, texel_image=None):
+def _traced_material(material, height, values, light, *, texel_image=None, texel=None):
     """``material``: ``height`` (an image or a height group) traced by POM into a Principled BSDF.
 
     ``values`` holds the tracing options (Depth, Max Steps, Refinement, Normals, Shadows,
     Silhouette) and optionally a Color Image read at the traced UV. The normals' neighbours lie
-    one texel of ``texel_image`` apart (default: ``height`` when it is an image; a procedural
-    height keeps the group's default).
+    one texel of ``texel_image`` apart (default: ``height`` when it is an image), or ``texel``
+    (U, V) apart (a procedural height without it keeps the group's default).
     """
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
@@ -277,20 +292,25 @@ def _traced_material(material, height, values, light, *, texel_image=None):
     if texel_image is None and type(height).__name__ == "Image":
         texel_image = height
     if texel_image is not None:
-        node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value = pom.image_texel(texel_image)
+        texel = pom.image_texel(texel_image)
+    if texel is not None:
+        node.inputs["Texel U"].default_value, node.inputs["Texel V"].default_value = texel
     _shade_traced(tree, shader, node, values, light, traced_uv="UV", light_direction="Light Direction")
     return node
 
 
-def _traced_material_osl(material, image, values, light):
+def _traced_material_osl(material, image, values, light, *, demo_tiles=1, texel=None):
     """``_traced_material`` with the tracer as ``osl/pom.osl`` (Cycles on the CPU with OSL):
-    the same options, the image read from its file (none: the demo relief compiled in)."""
+    the same options, the image read from its file (none: the demo relief compiled in, repeated
+    ``demo_tiles`` times per UV unit, its normals' neighbours ``texel`` (U, V) apart)."""
     from ..core.pom import REFINEMENTS
 
     tree = material.node_tree
     shader, _ = _principled(tree)
-    node = pom.osl_script_node(tree, None if image is not None else "demo", image=image,
-                               name=f"Bumpkit POM ({material.name})")
+    node = pom.osl_script_node(tree, None if image is not None else pom.demo_height_function(demo_tiles),
+                               image=image, name=f"Bumpkit POM ({material.name})")
+    if texel is not None:
+        node.inputs["TexelU"].default_value, node.inputs["TexelV"].default_value = texel
     node.location = (-500.0, 0.0)
     uv = tree.nodes.new("ShaderNodeUVMap")
     uv.uv_map = ""  # the object's active UV map, whatever its name
@@ -335,11 +355,27 @@ def _shade_traced(tree, shader, node, values, light, *, traced_uv, light_directi
     tree.links.new(node.outputs["Alpha"], shader.inputs["Alpha"])
 
 
+def _demo_tracing(values):
+    """(demo tiles, the values with Depth per UV unit, the normals' texel (U, V)) of the demo
+    relief repeated ``Demo Tiles`` times: Depth and texel shrink with the relief."""
+    tiles = int(values.get(DEMO_TILES.name, 1))
+    texel = (pom_core.TEXEL_U.default / tiles, pom_core.TEXEL_V.default / tiles)
+    return tiles, {**values, "Depth": values["Depth"] / tiles}, texel
+
+
 def _build_parallax(material, values, backend, light):
+    image = values["Height Image"]
+    if image is not None:
+        if backend == "osl":
+            _traced_material_osl(material, image, values, light)
+        else:
+            _traced_material(material, image, values, light)
+        return
+    tiles, demo_values, texel = _demo_tracing(values)
     if backend == "osl":
-        _traced_material_osl(material, values["Height Image"], values, light)
+        _traced_material_osl(material, None, demo_values, light, demo_tiles=tiles, texel=texel)
     else:
-        _traced_material(material, values["Height Image"] or pom.demo_height_group(), values, light)
+        _traced_material(material, pom.demo_height_group(tiles=tiles), demo_values, light, texel=texel)
 
 
 def _validate_parallax(values, backend):
@@ -352,12 +388,19 @@ def _validate_parallax(values, backend):
                          "allowed is an image loaded from a file (not packed or generated), or the Nodes backend")
 
 
+def _parallax_shown(values):
+    """The Parallax options the values use: the demo relief's own only without a Height Image."""
+    demo_only = {DEMO_TILES.name} if values.get(HEIGHT_IMAGE.name) is not None else set()
+    return {option.name for option in PARALLAX.options} - demo_only
+
+
 PARALLAX = Generator(
     key="parallax", label="Parallax from image", icon="IMAGE_DATA",
     description="Parallax occlusion / relief mapping of a height image, with self-shadowing and silhouettes",
-    options=(HEIGHT_IMAGE, COLOR_IMAGE, PARALLAX_DEPTH, POM_STEPS, POM_SEARCH, POM_REFINEMENT, POM_NORMALS, SHADOWS,
-             SILHOUETTE),
-    build=_build_parallax, validate=_validate_parallax, backends=("nodes", "osl"), uses_light=True)
+    options=(HEIGHT_IMAGE, COLOR_IMAGE, DEMO_TILES, PARALLAX_DEPTH, POM_STEPS, POM_SEARCH, POM_REFINEMENT,
+             POM_NORMALS, SHADOWS, SILHOUETTE),
+    build=_build_parallax, validate=_validate_parallax, shown=_parallax_shown, backends=("nodes", "osl"),
+    uses_light=True)
 
 
 # ------------------------------------------------------------------------------------------
