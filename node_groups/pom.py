@@ -36,6 +36,8 @@ halves the bracket, so the stages a head-on ray (few adaptive steps) does not ne
 search refine its hit before the refinement stages, which are built after the last stage.
 """
 
+import json
+
 from ..addon.core import pom as core
 from .graph import Graph, Technique, add_param, add_socket, ensure_group
 from .idioms import bitangent_sign, select
@@ -177,13 +179,25 @@ def remove_stale_cone_maps(owner, keep=None):
     the groups inside it); only data Bumpkit made is touched."""
     import bpy
 
-    from .tags import TAG, is_tagged
+    from .tags import TAG
 
     stale = {i.name for i in bpy.data.images if i.get(TAG) == CONE_MAP_KIND and i.get("bumpkit_material") == owner
              and i != keep and i.library is None}
+    remove_unused_images(stale)
+
+
+def remove_unused_images(names):
+    """Remove the images ``names`` that nothing uses once the Bumpkit node groups left over from
+    reading them are gone (unused, in rounds: a removed group frees the groups inside it); groups
+    and images still in use stay."""
+    import bpy
+
+    from .tags import is_tagged
+
+    stale = set(names)
     if not stale:
         return
-    readers = set()  # names of Bumpkit groups that read a stale cone map, directly or nested
+    readers = set()  # names of Bumpkit groups that read a stale image, directly or nested
     while True:
         found = {g.name for g in bpy.data.node_groups if is_tagged(g) and g.library is None and g.name not in readers
                  and any(getattr(getattr(node, "image", None), "name", None) in stale
@@ -587,6 +601,61 @@ def demo_height_group(name=None, *, tiles=1):
         g.output("Height", g.max(g.max(dome, block), ramp))
 
     return ensure_group(name, {"demo": 1, **({"tiles": float(tiles)} if tiles != 1 else {})}, build)
+
+
+DEMO_BAKE_KIND = "demo_height"  # the tag of the demo relief's bake
+# texels of the bake: its height error stays below 0.004 (bench cost "demo bake" row)
+DEMO_BAKE_TEXELS = 512
+
+
+def demo_bake_image(size=DEMO_BAKE_TEXELS):
+    """The demo relief baked by numpy (``core.pom.demo_bake``: the relief without its block in
+    red, the block's signed distance in green) into a packed ``size``² float image, tagged; made
+    once per size and version of the relief and shared by every material (found again by its
+    signature)."""
+    import bpy
+    import numpy as np
+
+    from .images import float_image
+    from .tags import TAG, tag
+
+    signature = json.dumps({"demo": 2, "size": size})
+    for image in bpy.data.images:
+        if image.get(TAG) == DEMO_BAKE_KIND and image.get("bumpkit_signature") == signature and image.library is None:
+            return image
+    bake = core.demo_bake(size)
+    rgb = np.concatenate([bake, np.zeros_like(bake[..., :1])], -1)
+    image = tag(float_image(f"Bumpkit Demo Height {size}", rgb), DEMO_BAKE_KIND)
+    image["bumpkit_signature"] = signature
+    return image
+
+
+def baked_demo_height_group(tiles=1, size=DEMO_BAKE_TEXELS):
+    """:func:`demo_height_group` read from :func:`demo_bake_image` as ``core.pom.demo_bake_sampler``
+    reads it (bilinear within the repeat): one texture read instead of the relief's formula."""
+    image = demo_bake_image(size)
+
+    def build(tree):
+        add_socket(tree, "UV", "INPUT", "NodeSocketVector")
+        add_socket(tree, "Height", "OUTPUT", "NodeSocketFloat")
+        g = Graph(tree)
+        uv = g.input("UV")
+        repeat = g.vmath("FRACTION", g.scale(uv, float(tiles)) if tiles != 1 else uv)
+        texel = g.image(image, repeat, extension="EXTEND")
+        g.output("Height", g.max(texel.x, g.greater(texel.y, 0.0) * float(core.DEMO_BLOCK_HEIGHT)))
+
+    name = f"Bumpkit Demo Height Baked {size}" + (f" ×{tiles:g}" if tiles != 1 else "")
+    return ensure_group(name, {"baked_demo": 3, "image": image.name, "tiles": float(tiles)}, build)
+
+
+def remove_unused_demo_bakes():
+    """Remove the demo relief's bakes (and the groups left over from reading them) that no
+    material uses any more."""
+    import bpy
+
+    from .tags import TAG
+
+    remove_unused_images({i.name for i in bpy.data.images if i.get(TAG) == DEMO_BAKE_KIND and i.library is None})
 
 
 def demo_height_function(tiles=1):

@@ -99,3 +99,18 @@ def test_uv_error_is_zero_for_the_truth_and_counts_texels():
     assert cost.uv_error(truth, flat, "demo")["uv_error_texels_p99"] < 1e-3
     shifted = truth + np.float32([2.0 / cost.TEXELS, 0.0])
     assert cost.uv_error(shifted, flat, "demo")["uv_error_texels_p95"] == pytest.approx(2.0, abs=1e-3)
+
+
+def test_every_heavier_case_changes_an_option_its_generator_shows(addon):
+    """A generator case's values change at least one option the sidebar shows for them (an
+    option the chosen mode hides, such as the SPS paint's Samples under the flake paint,
+    changes nothing)."""
+    for case, spec in cost.CASES.items():
+        if spec["kind"] != "generator" or not spec["values"]:
+            continue
+        generator = gen.get(spec["key"])
+        defaults = generator.defaults()
+        values = defaults | spec["values"]
+        shown = generator.shown(values) if generator.shown else {option.name for option in generator.options}
+        changed = [name for name in spec["values"] if name in shown and values[name] != defaults[name]]
+        assert changed, f"{case}: none of {sorted(spec['values'])} is a shown option changed from its default"

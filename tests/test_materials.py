@@ -217,12 +217,14 @@ def test_a_mesh_without_uv_map_is_named_and_a_material_it_keeps_still_renders_li
 @pytest.mark.parametrize("image", [False, True])
 def test_parallax_osl_backend_renders_what_the_node_group_renders(addon, tmp_path, image):
     """The sidebar's Parallax with Backend OSL (Cycles, CPU, OSL) against Backend Nodes: the same
-    tracing options, self-shadow towards the sun and silhouette, from a height file or the demo relief."""
+    tracing options, self-shadow towards the sun and silhouette, from a height file or the demo relief
+    (repeated Demo Tiles times)."""
     from bumpkit.addon.core import pom as pom_core
     from bumpkit.addon.exr import write_exr
 
     plane = lit_plane()
-    values = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
+    values = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08,
+              "Demo Height": "PROCEDURAL"}  # what the OSL script compiles in (the Nodes default reads a bake)
     if image:
         u, v = np.meshgrid((np.arange(64) + 0.5) / 64, (np.arange(48) + 0.5)[::-1] / 48)
         heights = pom_core.demo_height(np.stack([u.ravel(), v.ravel()], -1)).reshape(u.shape)

@@ -52,6 +52,10 @@ IMAGE_TEXELS = 512  # the heightmap image of the image rows
 DICING_PX = 1.0
 
 BRICK_HEAVY = {"Max Steps": 64, "Min Steps": 16, "Shadow Steps": 12}
+# the flake group has the same nodes at any setting: its heaviest is the one whose shading varies
+# most, a flake (a metallic mirror) in every cell, a quarter of the default size, steep tilts,
+# under the clear coat (the SPS paint's Samples are not a flakes option)
+FLAKES_HEAVY = {"Density": 1.0, "Flake Size": 0.0002, "Flake Roughness": 0.8, "Coat": 1.0}
 # case name → how it is built; "generator" cases apply a sidebar generator with "values",
 # "other" names the values a rebuild starts from (the setting the option change leaves).
 CASES = {
@@ -66,6 +70,8 @@ CASES = {
                                     "values": {"Camera Rays Only": True}, "other": {}, "height": "brick"},
     "parallax": {"kind": "generator", "key": "parallax", "values": {}, "other": {"Max Steps": 128},
                  "height": "demo"},
+    "parallax procedural": {"kind": "generator", "key": "parallax", "values": {"Demo Height": "PROCEDURAL"},
+                            "other": {}, "height": "demo"},
     "parallax heaviest": {"kind": "generator", "key": "parallax",
                           "values": {"Max Steps": 128, "Refinement": "secant", "Shadows": True}, "other": {},
                           "height": "demo"},
@@ -76,8 +82,8 @@ CASES = {
     "brushed_metal": {"kind": "generator", "key": "brushed_metal", "values": {}, "other": {"Samples": "24"}},
     "brushed_metal heaviest": {"kind": "generator", "key": "brushed_metal", "values": {"Samples": "24"},
                                "other": {}},
-    "micro_paint": {"kind": "generator", "key": "micro_paint", "values": {}, "other": {"Samples": "24"}},
-    "micro_paint heaviest": {"kind": "generator", "key": "micro_paint", "values": {"Samples": "24"}, "other": {}},
+    "micro_paint": {"kind": "generator", "key": "micro_paint", "values": {}, "other": FLAKES_HEAVY},
+    "micro_paint heaviest": {"kind": "generator", "key": "micro_paint", "values": FLAKES_HEAVY, "other": {}},
     "pattern_2d": {"kind": "generator", "key": "pattern_2d", "values": {}, "other": {"Pattern": "sine_and_holes"}},
     "raytraced_pattern": {"kind": "generator", "key": "raytraced_pattern", "values": {},
                           "other": {"Shadows": True}},
@@ -157,15 +163,12 @@ def _height_image():
     """The parallax demo relief as an ``IMAGE_TEXELS``² float image (the image rows' heightmap)."""
     import bpy
 
-    from ..core.brick import pixel_centre_uv
-    from ..core.pom import demo_height
+    from ..core.pom import demo_height_image
     from ..images import float_image
 
     if "Cost Heightmap" in bpy.data.images:
         return bpy.data.images["Cost Heightmap"]
-    u, v = pixel_centre_uv(IMAGE_TEXELS, IMAGE_TEXELS)
-    uv = np.stack([u.ravel(), v.ravel()], -1).astype(np.float32)
-    return float_image("Cost Heightmap", demo_height(uv).reshape(IMAGE_TEXELS, IMAGE_TEXELS))
+    return float_image("Cost Heightmap", demo_height_image(IMAGE_TEXELS))
 
 
 def _plain(tree):
@@ -378,6 +381,12 @@ def view_vector():
     return np.float32([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
 
 
+def _demo_tiles():
+    from ..generators.materials import DEMO_TILES
+
+    return DEMO_TILES.default
+
+
 def height_function(name, depth_out):
     """The exact height of a case (numpy, (N, 2) UV → (N,)) and its depth (UV units)."""
     from ..core import pom
@@ -389,18 +398,14 @@ def height_function(name, depth_out):
         depth_out.append(_brick_depth())
         return lambda q: brick_height(q[:, 0], q[:, 1], **values)
     if name == "demo":  # the sidebar's demo relief: Demo Tiles repeats, Depth per repeat
-        from ..generators.materials import DEMO_TILES, PARALLAX_DEPTH
+        from ..generators.materials import PARALLAX_DEPTH
 
-        tiles = DEMO_TILES.default
+        tiles = _demo_tiles()
         depth_out.append(PARALLAX_DEPTH.default / tiles)
         return lambda q: pom.demo_height(q, tiles)
     if name == "image":
-        from ..core.brick import pixel_centre_uv
-
-        u, v = pixel_centre_uv(IMAGE_TEXELS, IMAGE_TEXELS)
-        uv = np.stack([u.ravel(), v.ravel()], -1).astype(np.float32)
         depth_out.append(0.05)
-        return pom.bilinear_sampler(pom.demo_height(uv).reshape(IMAGE_TEXELS, IMAGE_TEXELS))
+        return pom.bilinear_sampler(pom.demo_height_image(IMAGE_TEXELS))
     raise ValueError(f"height={name!r}: allowed are 'brick', 'demo', 'image'")
 
 
@@ -555,36 +560,62 @@ def run_case(case, engine, resolution, fidelity, timeout=3600):
 # ------------------------------------------------------------------------------------------
 # the bake lever's own error (numpy)
 
+def bake_errors(procedural, sampler, depth, steps=32):
+    """The bake lever's own error: ``sampler`` (the bake's bilinear read) against ``procedural``
+    (both (N, 2) UV → (N,)) in height at random points, and in the hit UV (texels of
+    ``TEXELS``²) of ``steps``-step traces through either on the cost scene's view."""
+    from ..core import pom
+
+    rng = np.random.default_rng(0)
+    points = rng.random((200_000, 2), dtype=np.float32)
+    height = np.abs(sampler(points) - procedural(points))
+    flat = rng.random((40_000, 2), dtype=np.float32)
+    view = np.tile(view_vector(), (len(flat), 1))
+    reference = pom.trace(procedural, flat, view, depth=depth, min_steps=8, max_steps=steps).uv
+    baked = pom.trace(sampler, flat, view, depth=depth, min_steps=8, max_steps=steps).uv
+    diff = np.abs(baked.astype(np.float64) - reference)
+    diff = np.minimum(diff, 1.0 - diff).max(-1) * TEXELS
+    return {"height_error_max": float(height.max()), "height_error_p99": float(np.percentile(height, 99)),
+            "hit_uv_error_texels_max": float(diff.max()), "hit_uv_error_texels_p99": float(np.percentile(diff, 99))}
+
+
 def bake_rows(sizes, steps=32):
-    """Rows of the baked brick height against the procedural one (see the module docstring)."""
+    """Rows of the baked brick height against the procedural one, and of the parallax demo
+    relief's bake at the sidebar's Demo Tiles (see the module docstring)."""
     import time
 
     from ...node_groups.brick_wall import bake_height
     from ..core import pom
-
-    values = _brick_values()
-    rng = np.random.default_rng(0)
-    points = rng.random((200_000, 2), dtype=np.float32)
     from ..core.brick import brick_height
 
-    exact = brick_height(points[:, 0], points[:, 1], **values)
+    values = _brick_values()
     procedural = lambda q: brick_height(q[:, 0], q[:, 1], **values)  # noqa: E731
-    flat = rng.random((40_000, 2), dtype=np.float32)
-    view = np.tile(view_vector(), (len(flat), 1))
-    reference = pom.trace(procedural, flat, view, depth=_brick_depth(), min_steps=8, max_steps=steps).uv
     for size in sizes:
         start = time.perf_counter()
         image = bake_height(values, size)
         seconds = time.perf_counter() - start
-        sampler = pom.bilinear_sampler(image)
-        baked = pom.trace(sampler, flat, view, depth=_brick_depth(), min_steps=8, max_steps=steps).uv
-        diff = np.abs(baked.astype(np.float64) - reference)
-        diff = np.minimum(diff, 1.0 - diff).max(-1) * TEXELS
         yield row("numpy", f"bake {size}", {"size": size, "steps": steps},
-                  {"height_error_max": float(np.abs(sampler(points) - exact).max()),
-                   "height_error_p99": float(np.percentile(np.abs(sampler(points) - exact), 99)),
-                   "hit_uv_error_texels_max": float(diff.max()),
-                   "hit_uv_error_texels_p99": float(np.percentile(diff, 99))}, seconds)
+                  bake_errors(procedural, pom.bilinear_sampler(image), _brick_depth(), steps), seconds)
+    yield demo_bake_row(steps)
+
+
+def demo_bake_row(steps=32):
+    """The row of the parallax demo relief's bake (``core.pom.demo_bake``)."""
+    import time
+
+    from ...node_groups.pom import DEMO_BAKE_TEXELS
+    from ..core import pom
+
+    start = time.perf_counter()
+    bake = pom.demo_bake(DEMO_BAKE_TEXELS)
+    seconds = time.perf_counter() - start
+    depth = []
+    procedural = height_function("demo", depth)
+    tiles = _demo_tiles()
+    sampler = pom.demo_bake_sampler(bake, tiles)
+    return row("numpy", f"demo bake {DEMO_BAKE_TEXELS}", {"size": DEMO_BAKE_TEXELS, "steps": steps, "relief": "demo",
+                                                          "tiles": tiles},
+               bake_errors(procedural, sampler, depth[0], steps), seconds)
 
 
 # ------------------------------------------------------------------------------------------
@@ -656,7 +687,7 @@ def readme_tables(report):
     for r in report["rows"]:
         m = r["metrics"]
         if r["backend"] == "numpy":
-            bakes.append([f'bake {r["params"]["size"]}²', f'{r["seconds"]:.2f}',
+            bakes.append([f'{r["variant"]}²', f'{r["seconds"]:.2f}',
                           f'{m["height_error_max"]:.3f} / {m["height_error_p99"]:.3f}',
                           f'{m["hit_uv_error_texels_max"]:.2f} / {m["hit_uv_error_texels_p99"]:.2f}'])
             continue

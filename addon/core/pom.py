@@ -434,20 +434,74 @@ def closest_sampler(image, *, wrap=True):
     return sample
 
 
+DEMO_BLOCK = (F(0.55), F(0.85), F(0.15), F(0.45))  # the demo relief's block: x from, x to, y from, y to
+DEMO_BLOCK_HEIGHT = F(0.7)
+
+
+def _demo_tile(uv, tiles):
+    """(x, y), each (N,): ``uv`` (N, 2) repeated ``tiles`` times per UV unit, in one repeat (0..1)."""
+    uv = np.asarray(uv, F)
+    if tiles != 1:
+        uv = (uv * F(tiles)).astype(F)
+    return (uv[:, 0] - np.floor(uv[:, 0])).astype(F), (uv[:, 1] - np.floor(uv[:, 1])).astype(F)
+
+
+def _demo_dome_and_ramp(x, y):
+    dx, dy = (x - F(0.3)).astype(F), (y - F(0.6)).astype(F)
+    dome = np.clip(F(0.9) - (dx * dx + dy * dy) * F(6.0), 0, 1).astype(F)
+    s = ((x + y) * F(2.0)).astype(F)
+    ramp = (np.abs((s - np.floor(s)) * F(2.0) - F(1.0)) * F(0.15) + F(0.15)).astype(F)
+    return dome, ramp
+
+
 def demo_height(uv, tiles=1):
     """The demo relief of tests and benches, tiling: a smooth dome, a hard-edged block, a folded ramp.
 
     ``uv`` (N, 2) → (N,) float32, in the operation order of the node group and the OSL twin;
     ``tiles``: repeats of the relief per UV unit along U and V (the UV is scaled first).
     """
-    uv = np.asarray(uv, F)
-    if tiles != 1:
-        uv = (uv * F(tiles)).astype(F)
-    x = (uv[:, 0] - np.floor(uv[:, 0])).astype(F)
-    y = (uv[:, 1] - np.floor(uv[:, 1])).astype(F)
-    dx, dy = (x - F(0.3)).astype(F), (y - F(0.6)).astype(F)
-    dome = np.clip(F(0.9) - (dx * dx + dy * dy) * F(6.0), 0, 1).astype(F)
-    block = ((x > F(0.55)) & (x < F(0.85)) & (y > F(0.15)) & (y < F(0.45))).astype(F) * F(0.7)
-    s = ((x + y) * F(2.0)).astype(F)
-    ramp = (np.abs((s - np.floor(s)) * F(2.0) - F(1.0)) * F(0.15) + F(0.15)).astype(F)
+    x, y = _demo_tile(uv, tiles)
+    dome, ramp = _demo_dome_and_ramp(x, y)
+    x0, x1, y0, y1 = DEMO_BLOCK
+    block = ((x > x0) & (x < x1) & (y > y0) & (y < y1)).astype(F) * DEMO_BLOCK_HEIGHT
     return np.maximum(np.maximum(dome, block), ramp).astype(F)
+
+
+def demo_height_image(size):
+    """The demo relief (one repeat) at the pixel centres of a ``size``² image, row 0 on top:
+    (size, size) float32."""
+    from .brick import pixel_centre_uv
+
+    u, v = pixel_centre_uv(size, size)
+    return demo_height(np.stack([u.ravel(), v.ravel()], -1)).reshape(size, size)
+
+
+def demo_bake(size):
+    """The bake the Parallax generator traces: (size, size, 2) float32 at the pixel centres of one
+    repeat, row 0 on top. Channel 0 is the relief without its block (continuous, so a bilinear
+    read follows it); channel 1 the signed distance to the block's edges (repeat units, > 0
+    inside), whose bilinear read is exact along the straight edges, so the block keeps its hard
+    walls (:func:`demo_bake_sampler`)."""
+    from .brick import pixel_centre_uv
+
+    u, v = pixel_centre_uv(size, size)
+    x, y = _demo_tile(np.stack([u.ravel(), v.ravel()], -1), 1)
+    dome, ramp = _demo_dome_and_ramp(x, y)
+    x0, x1, y0, y1 = DEMO_BLOCK
+    inside = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y))
+    return np.stack([np.maximum(dome, ramp), inside], -1).reshape(size, size, 2).astype(F)
+
+
+def demo_bake_sampler(bake, tiles=1):
+    """A ``sample_height`` reading :func:`demo_bake` like the generator's node group: both channels
+    bilinear (EXTEND) within the repeat of the UV repeated ``tiles`` times, the block (height 0.7)
+    where the distance is > 0. Reading within the repeat keeps the dome's cut at its edge
+    (x = 0) as hard as the formula's, where a REPEAT read would blend the two sides."""
+    smooth, inside = bilinear_sampler(bake[..., 0], wrap=False), bilinear_sampler(bake[..., 1], wrap=False)
+
+    def sample(uv):
+        x, y = _demo_tile(uv, tiles)
+        q = np.stack([x, y], -1)
+        return np.maximum(smooth(q), (inside(q) > 0).astype(F) * DEMO_BLOCK_HEIGHT).astype(F)
+
+    return sample

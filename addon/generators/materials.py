@@ -263,6 +263,11 @@ SILHOUETTE = Param("Silhouette", False, 0, 1, description="transparent where the
 DEMO_TILES = Param("Demo Tiles", 8, 1, 64, unit="per UV unit", socket_type="NodeSocketInt",
                    description="repeats of the demo relief along U and V, Depth measured per repeat "
                                "(without a Height Image)")
+DEMO_HEIGHT = Choice("Demo Height", (
+    ("BAKED", "Baked", f"the relief baked into a {pom.DEMO_BAKE_TEXELS}² float image, once: one texture read "
+                       "per step (Nodes backend)"),
+    ("PROCEDURAL", "Procedural", "the relief's formula at every step: exact, slower (what the OSL backend "
+                                 "compiles in)")), "BAKED", "what each tracing step of the demo relief reads")
 
 
 def _traced_material(material, height, values, light, *, texel_image=None, texel=None):
@@ -365,17 +370,19 @@ def _demo_tracing(values):
 
 def _build_parallax(material, values, backend, light):
     image = values["Height Image"]
-    if image is not None:
-        if backend == "osl":
-            _traced_material_osl(material, image, values, light)
-        else:
-            _traced_material(material, image, values, light)
-        return
-    tiles, demo_values, texel = _demo_tracing(values)
-    if backend == "osl":
-        _traced_material_osl(material, None, demo_values, light, demo_tiles=tiles, texel=texel)
+    if image is not None and backend == "osl":
+        _traced_material_osl(material, image, values, light)
+    elif image is not None:
+        _traced_material(material, image, values, light)
     else:
-        _traced_material(material, pom.demo_height_group(tiles=tiles), demo_values, light, texel=texel)
+        tiles, demo_values, texel = _demo_tracing(values)
+        if backend == "osl":
+            _traced_material_osl(material, None, demo_values, light, demo_tiles=tiles, texel=texel)
+        else:
+            baked = values.get(DEMO_HEIGHT.name, DEMO_HEIGHT.default) == "BAKED"
+            height = pom.baked_demo_height_group(tiles) if baked else pom.demo_height_group(tiles=tiles)
+            _traced_material(material, height, demo_values, light, texel=texel)
+    pom.remove_unused_demo_bakes()  # a bake this material read before, if no other material reads it
 
 
 def _validate_parallax(values, backend):
@@ -390,14 +397,14 @@ def _validate_parallax(values, backend):
 
 def _parallax_shown(values):
     """The Parallax options the values use: the demo relief's own only without a Height Image."""
-    demo_only = {DEMO_TILES.name} if values.get(HEIGHT_IMAGE.name) is not None else set()
+    demo_only = {DEMO_TILES.name, DEMO_HEIGHT.name} if values.get(HEIGHT_IMAGE.name) is not None else set()
     return {option.name for option in PARALLAX.options} - demo_only
 
 
 PARALLAX = Generator(
     key="parallax", label="Parallax from image", icon="IMAGE_DATA",
     description="Parallax occlusion / relief mapping of a height image, with self-shadowing and silhouettes",
-    options=(HEIGHT_IMAGE, COLOR_IMAGE, DEMO_TILES, PARALLAX_DEPTH, POM_STEPS, POM_SEARCH, POM_REFINEMENT,
+    options=(HEIGHT_IMAGE, COLOR_IMAGE, DEMO_TILES, DEMO_HEIGHT, PARALLAX_DEPTH, POM_STEPS, POM_SEARCH, POM_REFINEMENT,
              POM_NORMALS, SHADOWS, SILHOUETTE),
     build=_build_parallax, validate=_validate_parallax, shown=_parallax_shown, backends=("nodes", "osl"),
     uses_light=True)
