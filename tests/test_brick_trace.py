@@ -21,26 +21,35 @@ def views(count, deg, seed=1):
     return np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), np.full(count, np.cos(t))], -1).astype(F)
 
 
-def brute_force(uv, view, depth, values, steps=4096):
-    """First hit by a dense march in float64 ray heights over the brick heights, then bisection."""
+def brute_force(uv, view, depth, values, steps=4096, chunk=128):
+    """First hit by a dense march in float64 ray heights over the brick heights, then bisection.
+
+    The march samples the ray at heights 1 − k/steps, k = 1..steps, and keeps the first sample
+    below the surface; it tests ``chunk`` samples of every ray still above at once, which finds
+    the same first sample as a step-by-step loop."""
     p = pom.parallax(view, depth).astype(np.float64)
     uv = uv.astype(np.float64)
 
-    def above(h):
-        point = uv + (h - 1)[:, None] * p
-        return h - brick.brick_height(point[:, 0].astype(F), point[:, 1].astype(F), **values) > 0
+    def above(h, rays=slice(None)):
+        """Whether ray heights ``h`` ((N,) or (N, K), of the rays ``rays``) lie above the surface."""
+        point = uv[rays][..., None, :] + (h - 1)[..., None] * p[rays][..., None, :] if h.ndim == 2 \
+            else uv[rays] + (h - 1)[:, None] * p[rays]
+        return h - brick.brick_height(point[..., 0].astype(F), point[..., 1].astype(F), **values) > 0
 
     count = len(uv)
     low, high = np.zeros(count), np.ones(count)
-    found = ~above(np.ones(count))
-    for k in range(1, steps + 1):
-        h = np.full(count, 1 - k / steps)
-        new = ~above(h) & ~found
-        low[new], high[new] = h[new], h[new] + 1 / steps
-        found |= new
-        if found.all():
+    below_at_top = ~above(np.ones(count))
+    marching = np.flatnonzero(~below_at_top)
+    for first in range(1, steps + 1, chunk):
+        if not len(marching):
             break
-    low[~above(np.ones(count))] = high[~above(np.ones(count))] = 1.0
+        k = np.arange(first, min(first + chunk, steps + 1))
+        below = ~above(np.broadcast_to(1 - k / steps, (len(marching), len(k))), marching)
+        hit = below.any(-1)
+        h = 1 - k[below.argmax(-1)[hit]] / steps
+        low[marching[hit]], high[marching[hit]] = h, h + 1 / steps
+        marching = marching[~hit]
+    low[below_at_top] = high[below_at_top] = 1.0
     for _ in range(45):
         mid = (low + high) / 2
         hit = ~above(mid)
