@@ -3,8 +3,7 @@
 
 Markers (declared in pytest.ini), and what keeps them honest:
 
-- ``numpy``: the test needs no Blender file, so it skips the reset to an empty file (the
-  reset costs about 0.2 s a test). Put ``pytestmark = pytest.mark.numpy`` in a module of
+- ``numpy``: the test needs no Blender file, so it skips the reset to an empty file. Put ``pytestmark = pytest.mark.numpy`` in a module of
   numpy tests; a test in it that needs Blender says ``@pytest.mark.blender`` (the nearer mark
   wins; ``render`` counts as ``blender``). While a ``numpy`` test runs, ``bpy.data``,
   ``bpy.context`` and ``bpy.ops`` are closed: touching them fails the test, so a test that
@@ -21,6 +20,13 @@ Markers (declared in pytest.ini), and what keeps them honest:
   summary names the unmarked tests that took longer than SLOW_SECONDS.
 
 Renders are seen by a render_pre handler, here and in child processes (``render_probe/``).
+
+The empty file: Blender's factory reset (``read_factory_settings``) also reads the factory
+preferences and so disables and re-registers every add-on (0.06 s on 5.3, 0.2 s on 4.2). A test
+that renders gets it; any other test gets the factory startup file alone (``read_homefile``,
+0.01 s), which leaves the preferences as they are, so before such a test conftest compares the
+preferences with the factory ones and resets fully when a test before changed them.
+``test_fresh_file.py`` checks that both resets give the same file and preferences.
 """
 
 import ast
@@ -29,6 +35,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -229,6 +236,72 @@ def unmarked_renders(item, probe):
     return problems
 
 
+def rna_values(struct, skip=frozenset(), _seen=None):
+    """A struct's readable properties as nested dicts, lists and tuples, data-blocks by name, to
+    compare two states of Blender; ``skip``: property names left out wherever they occur."""
+    seen = set() if _seen is None else _seen
+    key = (struct.as_pointer(), type(struct).__name__)
+    if key in seen:
+        return "<seen>"
+    seen.add(key)
+
+    def plain(value):
+        if isinstance(value, bpy.types.ID):
+            return ("ID", value.name)
+        if isinstance(value, bpy.types.bpy_struct):
+            return rna_values(value, skip, seen)
+        if hasattr(value, "__len__") and not isinstance(value, str):
+            return [plain(item) for item in value]
+        return value
+
+    values = {}
+    with warnings.catch_warnings():  # deprecated properties are read too
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for prop in struct.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.identifier in skip:
+                continue
+            try:
+                values[prop.identifier] = plain(getattr(struct, prop.identifier))
+            except (AttributeError, RuntimeError, TypeError):  # a property that is not readable here
+                continue
+    return values
+
+
+# is_dirty flips with every change; an add-on's preferences read bl_idname as stray bytes (its
+# module names it); themes and UI styles are how the interface looks, which nothing headless
+# reads; of the studio lights (read from files, most of the walk) the names.
+PREFERENCES_LEFT_OUT = frozenset({"is_dirty", "bl_idname", "themes", "ui_styles", "studio_lights"})
+
+
+def preferences_state():
+    preferences = bpy.context.preferences
+    return rna_values(preferences, PREFERENCES_LEFT_OUT), [light.name for light in preferences.studio_lights]
+
+
+def full_reset():
+    """Blender's factory reset (see the module docstring), remembering the factory preferences."""
+    from bumpkit import render
+
+    scene = render.reset()
+    full_reset.factory_preferences = preferences_state()
+    return scene
+
+
+def quick_reset():
+    """The factory startup file as an empty file, without touching preferences or add-ons."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    return bpy.context.scene
+
+
+def reset_for(item):
+    """The empty file ``item`` starts from: the full reset for a test that renders, after a test
+    that changed the preferences, and the first time; the quick one otherwise."""
+    factory = getattr(full_reset, "factory_preferences", None)
+    if "render" in item.keywords or factory is None or preferences_state() != factory:
+        return full_reset()
+    return quick_reset()
+
+
 @pytest.fixture(autouse=True)
 def fresh_file(request):
     """An empty file before every test that needs Blender, so no test sees another's data;
@@ -236,9 +309,7 @@ def fresh_file(request):
     probe = request.config._bumpkit_render_probe
     probe.write_text("")
     if needs_blender(request.node):
-        from bumpkit import render
-
-        yield render.reset()
+        yield reset_for(request.node)
     else:
         with closed_bpy() as uses:
             yield None
