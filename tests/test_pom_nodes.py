@@ -5,7 +5,7 @@ LOD and the stiff cases, rendered in exact mode and compared with the numpy trac
 import math
 
 import bpy
-from mathutils import Vector
+from mathutils import Matrix, Vector
 import numpy as np
 import pytest
 
@@ -578,22 +578,23 @@ def _view_angle_deg(plane, camera):
     return math.degrees(math.acos(max(-1.0, min(1.0, normal.dot(towards_eye)))))
 
 
-def _stiff_plane(name, index, columns, material, extra):
-    """The plane of one stiff case, placed in a grid; ``extra`` turns, stretches or strips it."""
-    column, row = index % columns, index // columns
-    x, y = (column - (columns - 1) / 2) * 2.0, (0.5 - row) * 2.0
-    plane = _plane(name, x, y=y, material=material, size=STRETCH_MESH if "stretch" in extra else SIZE)
-    if "view" in extra:
-        _turn_edge_on(plane, extra["view"])
-    if "stretch" in extra:
-        plane.scale = (1.0, STRETCH, 1.0)
-    if extra.get("no_uv"):
-        plane.data.uv_layers.remove(plane.data.uv_layers[0])
-    return plane
-
-
-def _stiff_camera(scale):
-    return render.camera_ortho(scale=scale, view_deg=STIFF_CAMERA_DEG, azimuth_deg=270.0, distance=2000.0)
+def _stiff_planes(materials, extras):
+    """The stiff cases' planes in rows of five under the stiff-case camera, each with its material
+    (``materials``: {case: material}); a case's ``extra`` turns, stretches or strips its plane.
+    Returns ({case: plane}, camera)."""
+    planes = dict(zip(materials, plane_grid(materials, columns=5, size=SIZE, spacing=2.0, view_deg=STIFF_CAMERA_DEG,
+                                            azimuth_deg=270.0, distance=2000.0)))
+    for name, plane in planes.items():
+        plane.data.materials.append(materials[name])
+        extra = extras[name]
+        if "view" in extra:
+            _turn_edge_on(plane, extra["view"])
+        if "stretch" in extra:
+            plane.data.transform(Matrix.Diagonal((1.0, STRETCH_MESH[1] / SIZE, 1.0, 1.0)))  # the STRETCH_MESH
+            plane.scale = (1.0, STRETCH, 1.0)
+        if extra.get("no_uv"):
+            plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    return planes, bpy.context.scene.camera
 
 
 def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, depth, trace, half_float=False):
@@ -690,8 +691,8 @@ def test_stiff_cases_render_finite_and_bounded(engine):
     }
     if engine == "eevee":  # each material costs a shader compile: the GPU-sensitive half only
         cases = {k: cases[k] for k in ("z clamp", "depth 10x", "constant 0", "uv 1e5", "stretch V", "no uv map")}
-    planes, groups = {}, {}
-    for index, (name, (height, options, sockets, extra)) in enumerate(cases.items()):
+    materials = {}
+    for name, (height, options, sockets, extra) in cases.items():
         group = builder.ensure(height, name=f"POM {name}", **options)
         sockets = dict(sockets)
         if options.get("shadow_steps"):
@@ -700,8 +701,8 @@ def test_stiff_cases_render_finite_and_bounded(engine):
         material = _pom_material(name, group, sockets, uv_offset=extra.get("uv_offset"), uv_map=uv_map)
         node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group)
         render.aov_output(material.node_tree, node.outputs["Normal"], "nrm")
-        planes[name] = _stiff_plane(name, index, 5, material, extra)
-    camera = _stiff_camera(10.0)
+        materials[name] = material
+    planes, camera = _stiff_planes(materials, {name: case[3] for name, case in cases.items()})
     assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
     resolution = (80, 32)
     result = render.render(aovs=dict(AOVS, nrm="COLOR"), engine=engine, resolution=resolution)
@@ -735,8 +736,8 @@ def test_osl_stiff_cases_render_finite_and_bounded():
         "stretch V": ("demo", {"MaxSteps": 8, "SceneUnits": 1}, dict(stretch=True)),
         "no uv map": ("demo", {"MaxSteps": 8}, dict(no_uv=True)),
     }
-    scripts, planes = [], {}
-    for index, (name, (height, sockets, extra)) in enumerate(cases.items()):
+    scripts, materials = [], {}
+    for name, (height, sockets, extra) in cases.items():
         material, tree, emission = render.emission_material(f"osl {name}")
         script = builder.osl_script_node(tree, height, name=f"POM {name}")
         uvmap = tree.nodes.new("ShaderNodeUVMap")
@@ -763,8 +764,8 @@ def test_osl_stiff_cases_render_finite_and_bounded():
         _frame_aovs(tree, "" if extra.get("no_uv") else "UVMap")
         scripts.append((tree, {"TracedUV": traced, "values": combine.outputs[0], "Normal": script.outputs["Normal"]},
                         emission))
-        planes[name] = _stiff_plane(name, index, 5, material, extra)
-    camera = _stiff_camera(10.0)
+        materials[name] = material
+    planes, camera = _stiff_planes(materials, {name: case[2] for name, case in cases.items()})
     assert _view_angle_deg(planes["z clamp"], camera) == pytest.approx(Z_CLAMP_DEG, abs=1e-3)
     resolution = (80, 32)
     frame = render.render(aovs=AOVS, resolution=resolution)
