@@ -152,6 +152,7 @@ def test_every_split_of_a_patchmap_equals_the_whole_bake():
     assert pm.parts_for(pm.make_layout(size=8193), 2**24) == 8  # 8193² is just over 4 · 2^24 texels: 8 cells
 
 
+@pytest.mark.slow  # an openjd process and a task process for each of the job's tasks
 @pytest.mark.parametrize("border, count, parts", [("wrap", "4x5", 3), ("zero", "1x1", 4)],
                          ids=["patch-rows", "cells-of-one-patch"])
 def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path, border, count, parts):
@@ -221,6 +222,7 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path):
     assert not (project / "template.yaml").exists()
 
 
+@pytest.mark.slow  # an openjd process and a task process for each of the job's tasks
 def test_normal_maps_of_several_heights_bake_as_tasks_equal_to_bake_normals(tmp_path):
     from bumpkit.addon.exr import write_exr
 
