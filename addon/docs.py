@@ -17,6 +17,8 @@ import json
 import re
 from pathlib import Path
 
+from .core.params import number_text
+
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 DOCS_DIR = ROOT / "docs"
@@ -34,10 +36,10 @@ def documents():
 def _number(value):
     if isinstance(value, bool):
         return "on" if value else "off"
-    if isinstance(value, float):
-        return f"{value:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
     if isinstance(value, (tuple, list)):
         return "(" + ", ".join(_number(v) for v in value) + ")"
+    if isinstance(value, (int, float)):
+        return number_text(value)
     return str(value)
 
 

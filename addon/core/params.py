@@ -51,7 +51,8 @@ class Param:
 
 
 def number_text(value):
-    """A number as the tables show it: ``1e6`` for 1000000.0, ``0.55``, ``33``; a typographic
-    minus sign."""
-    text = f"{value:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+    """A number as the tables show it: ``1e6`` for 1000000.0, ``0.55``, ``33``, a whole number
+    (an int) with all its digits; a typographic minus sign."""
+    text = str(value) if isinstance(value, int) else f"{value:g}"
+    text = text.replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
     return text.replace("-", "−")
