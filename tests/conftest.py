@@ -101,20 +101,42 @@ def pytest_configure(config):
 RENDER_CALLS = {"render", "render_to_file", "render_file", "render_batch", "run_job"}
 
 
-def _bumpkit_imports(tree, package):
-    """{local name: module} of a module's imports from Bumpkit; ``from a import b`` gives a.b,
-    which names a submodule or a function of a."""
+def _bumpkit_imports(nodes, package):
+    """{local name: module} of a module's imports (``nodes``) from Bumpkit; ``from a import b``
+    gives a.b, which names a submodule or a function of a."""
     names = {}
-    for node in ast.walk(tree):
+    for node in nodes:
         if isinstance(node, ast.ImportFrom):
             base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) if node.level \
                 else node.module
             names.update({alias.asname or alias.name: f"{base}.{alias.name}" for alias in node.names})
-        elif isinstance(node, ast.Import):
+        else:
             names.update({alias.asname: alias.name for alias in node.names if alias.asname})
     return {name: module for name, module in names.items() if module.startswith("bumpkit.")}
 
 
+def _imports_and_calls(tree):
+    """A module's import statements, and {function name: the targets of the calls in it (in the
+    functions it defines too)}, in one pass over the tree."""
+    imports, calls = [], {}
+
+    def visit(node, functions):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            imports.append(node)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            calls.setdefault(node.name, [])
+            functions = (*functions, node.name)
+        elif isinstance(node, ast.Call):
+            for function in functions:
+                calls[function].append(node.func)
+        for child in ast.iter_child_nodes(node):
+            visit(child, functions)
+
+    visit(tree, ())
+    return imports, calls
+
+
+@functools.cache
 def _source(module):
     """A Bumpkit module's file and package, or None for a name that is not a module."""
     try:
@@ -146,24 +168,21 @@ def rendering_functions(path, package=""):
     if path in _being_read:  # an import cycle: what the first reading finds
         return frozenset()
     _being_read.add(path)
-    tree = ast.parse(Path(path).read_text(), filename=str(path))
-    imports = _bumpkit_imports(tree, package)
+    import_nodes, calls = _imports_and_calls(ast.parse(Path(path).read_text(), filename=str(path)))
+    imports = _bumpkit_imports(import_nodes, package)
     called, rendering = {}, set()
-    for node in ast.walk(tree):
-        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            continue
-        names = called.setdefault(node.name, set())
-        for call in (c for c in ast.walk(node) if isinstance(c, ast.Call)):
-            target = call.func
+    for function, targets in calls.items():
+        names = called.setdefault(function, set())
+        for target in targets:
             if isinstance(target, ast.Attribute):
                 names.add(target.attr)
                 owner = imports.get(getattr(target.value, "id", None))
                 if owner and _calls_render(owner, target.attr):
-                    rendering.add(node.name)
+                    rendering.add(function)
             elif isinstance(target, ast.Name):
                 names.add(target.id)
                 if target.id in imports and _calls_render(imports[target.id], target.id):
-                    rendering.add(node.name)
+                    rendering.add(function)
     rendering |= {name for name, names in called.items() if names & RENDER_CALLS}
     while grown := {name for name, names in called.items() if names & rendering} - rendering:
         rendering |= grown
