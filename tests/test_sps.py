@@ -533,20 +533,20 @@ def test_closures_and_optional_nodes_are_built_only_when_asked():
         single = sps.ensure(samples=9, mode="classic", combine=combine, diffuse="plain", name=f"classic plain {combine}")
         assert dots(shared) - dots(single) == 9 - 1
         assert count_nodes(single)["ShaderNodeGroup"] == 9 + 9  # 9 hashes, 9 specular normals
-    options = [{"samples": 9}, {"samples": 9, "diffuse": "plain"}, {"samples": 3, "diffuse": "separate"},
-               {"samples": 9, "mode": "classic", "diffuse": "plain"}, {"samples": 6, "mode": "classic",
-               "combine": "max"}, {"samples": 9, "direction": "LINEAR", "mask": "sine"},
-               {"samples": 3, "direction": "RADIAL"}, {"samples": 3, "direction": "RANDOM", "mask": "input"}]
-    for k, opts in enumerate(options):  # nothing built that nothing uses
-        group = sps.ensure(opts, name=f"used {k}")
+    options = [{"samples": 3, "diffuse": "separate"}, {"samples": 6, "mode": "classic", "combine": "max"},
+               {"samples": 9, "direction": "LINEAR", "mask": "sine"}, {"samples": 3, "direction": "RADIAL"},
+               {"samples": 3, "direction": "RANDOM", "mask": "input"}]
+    built = ["N3", "N9", "N24", "plain", "classic shared scaled", "classic plain scaled"]  # and these options
+    for group in [*map(bpy.data.node_groups.get, built),
+                  *(sps.ensure(o, name=f"used {k}") for k, o in enumerate(options))]:
         unused = [n.name for n in group.nodes if n.bl_idname != "NodeGroupOutput"
                   and not any(o.is_linked for o in n.outputs)]
-        assert not unused, f"{opts}: unconnected nodes {unused}"
+        assert not unused, f"{group.name}: unconnected nodes {unused}"  # nothing built that nothing uses
     sine = count_nodes(sps.ensure(samples=3, mask="sine", name="sine"))
-    plain = count_nodes(sps.ensure(samples=3, name="nomask"))
+    plain = count_nodes(bpy.data.node_groups["N3"])
     assert sine["ShaderNodeMath"] > plain["ShaderNodeMath"] and "Time" not in [
-        s.name for s in bpy.data.node_groups["nomask"].interface.items_tree]
-    classic = sps.ensure(samples=9, mode="classic", name="classic")
+        s.name for s in bpy.data.node_groups["N3"].interface.items_tree]
+    classic = bpy.data.node_groups["classic shared scaled"]  # samples=9, mode="classic"
     assert closures(classic) == (0, 0) and count_nodes(classic)["ShaderNodeEmission"] == 1
     image = bpy.data.images.new("env", 8, 4, float_buffer=True)
     for environment, lookups in (("average", 1), ("per_normal", 9)):
