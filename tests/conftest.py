@@ -287,9 +287,11 @@ def rna_values(struct, skip=frozenset(), _seen=None):
 
 
 # is_dirty flips with every change; an add-on's preferences read bl_idname as stray bytes (its
-# module names it); themes and UI styles are how the interface looks, which nothing headless
-# reads; of the studio lights (read from files, most of the walk) the names.
-PREFERENCES_LEFT_OUT = frozenset({"is_dirty", "bl_idname", "themes", "ui_styles", "studio_lights"})
+# module names it); themes, UI styles and the asset library being edited in the Preferences
+# editor (which 5.3 moves when a library is added or removed) are the interface, which nothing
+# headless reads; of the studio lights (read from files, most of the walk) the names.
+PREFERENCES_LEFT_OUT = frozenset({"is_dirty", "bl_idname", "themes", "ui_styles", "active_asset_library",
+                                  "studio_lights"})
 
 
 def preferences_state():
