@@ -3,8 +3,7 @@
 
 Markers (declared in pytest.ini), and what keeps them honest:
 
-- ``numpy``: the test needs no Blender file, so it skips the reset to an empty file (the
-  reset costs about 0.2 s a test). Put ``pytestmark = pytest.mark.numpy`` in a module of
+- ``numpy``: the test needs no Blender file, so it skips the reset to an empty file. Put ``pytestmark = pytest.mark.numpy`` in a module of
   numpy tests; a test in it that needs Blender says ``@pytest.mark.blender`` (the nearer mark
   wins; ``render`` counts as ``blender``). While a ``numpy`` test runs, ``bpy.data``,
   ``bpy.context`` and ``bpy.ops`` are closed: touching them fails the test, so a test that
@@ -21,6 +20,13 @@ Markers (declared in pytest.ini), and what keeps them honest:
   summary names the unmarked tests that took longer than SLOW_SECONDS.
 
 Renders are seen by a render_pre handler, here and in child processes (``render_probe/``).
+
+The empty file: Blender's factory reset (``read_factory_settings``) also reads the factory
+preferences and so disables and re-registers every add-on (0.06 s on 5.3, 0.2 s on 4.2). A test
+that renders gets it; any other test gets the factory startup file alone (``read_homefile``,
+0.01 s), which leaves the preferences as they are, so before such a test conftest compares the
+preferences with the factory ones and resets fully when a test before changed them.
+``test_fresh_file.py`` checks that both resets give the same file and preferences.
 """
 
 import ast
@@ -29,6 +35,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -94,20 +101,42 @@ def pytest_configure(config):
 RENDER_CALLS = {"render", "render_to_file", "render_file", "render_batch", "run_job"}
 
 
-def _bumpkit_imports(tree, package):
-    """{local name: module} of a module's imports from Bumpkit; ``from a import b`` gives a.b,
-    which names a submodule or a function of a."""
+def _bumpkit_imports(nodes, package):
+    """{local name: module} of a module's imports (``nodes``) from Bumpkit; ``from a import b``
+    gives a.b, which names a submodule or a function of a."""
     names = {}
-    for node in ast.walk(tree):
+    for node in nodes:
         if isinstance(node, ast.ImportFrom):
             base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) if node.level \
                 else node.module
             names.update({alias.asname or alias.name: f"{base}.{alias.name}" for alias in node.names})
-        elif isinstance(node, ast.Import):
+        else:
             names.update({alias.asname: alias.name for alias in node.names if alias.asname})
     return {name: module for name, module in names.items() if module.startswith("bumpkit.")}
 
 
+def _imports_and_calls(tree):
+    """A module's import statements, and {function name: the targets of the calls in it (in the
+    functions it defines too)}, in one pass over the tree."""
+    imports, calls = [], {}
+
+    def visit(node, functions):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            imports.append(node)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            calls.setdefault(node.name, [])
+            functions = (*functions, node.name)
+        elif isinstance(node, ast.Call):
+            for function in functions:
+                calls[function].append(node.func)
+        for child in ast.iter_child_nodes(node):
+            visit(child, functions)
+
+    visit(tree, ())
+    return imports, calls
+
+
+@functools.cache
 def _source(module):
     """A Bumpkit module's file and package, or None for a name that is not a module."""
     try:
@@ -139,24 +168,21 @@ def rendering_functions(path, package=""):
     if path in _being_read:  # an import cycle: what the first reading finds
         return frozenset()
     _being_read.add(path)
-    tree = ast.parse(Path(path).read_text(), filename=str(path))
-    imports = _bumpkit_imports(tree, package)
+    import_nodes, calls = _imports_and_calls(ast.parse(Path(path).read_text(), filename=str(path)))
+    imports = _bumpkit_imports(import_nodes, package)
     called, rendering = {}, set()
-    for node in ast.walk(tree):
-        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            continue
-        names = called.setdefault(node.name, set())
-        for call in (c for c in ast.walk(node) if isinstance(c, ast.Call)):
-            target = call.func
+    for function, targets in calls.items():
+        names = called.setdefault(function, set())
+        for target in targets:
             if isinstance(target, ast.Attribute):
                 names.add(target.attr)
                 owner = imports.get(getattr(target.value, "id", None))
                 if owner and _calls_render(owner, target.attr):
-                    rendering.add(node.name)
+                    rendering.add(function)
             elif isinstance(target, ast.Name):
                 names.add(target.id)
                 if target.id in imports and _calls_render(imports[target.id], target.id):
-                    rendering.add(node.name)
+                    rendering.add(function)
     rendering |= {name for name, names in called.items() if names & RENDER_CALLS}
     while grown := {name for name, names in called.items() if names & rendering} - rendering:
         rendering |= grown
@@ -229,6 +255,74 @@ def unmarked_renders(item, probe):
     return problems
 
 
+def rna_values(struct, skip=frozenset(), _seen=None):
+    """A struct's readable properties as nested dicts, lists and tuples, data-blocks by name, to
+    compare two states of Blender; ``skip``: property names left out wherever they occur."""
+    seen = set() if _seen is None else _seen
+    key = (struct.as_pointer(), type(struct).__name__)
+    if key in seen:
+        return "<seen>"
+    seen.add(key)
+
+    def plain(value):
+        if isinstance(value, bpy.types.ID):
+            return ("ID", value.name)
+        if isinstance(value, bpy.types.bpy_struct):
+            return rna_values(value, skip, seen)
+        if hasattr(value, "__len__") and not isinstance(value, str):
+            return [plain(item) for item in value]
+        return value
+
+    values = {}
+    with warnings.catch_warnings():  # deprecated properties are read too
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for prop in struct.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.identifier in skip:
+                continue
+            try:
+                values[prop.identifier] = plain(getattr(struct, prop.identifier))
+            except (AttributeError, RuntimeError, TypeError):  # a property that is not readable here
+                continue
+    return values
+
+
+# is_dirty flips with every change; an add-on's preferences read bl_idname as stray bytes (its
+# module names it); themes, UI styles and the asset library being edited in the Preferences
+# editor (which 5.3 moves when a library is added or removed) are the interface, which nothing
+# headless reads; of the studio lights (read from files, most of the walk) the names.
+PREFERENCES_LEFT_OUT = frozenset({"is_dirty", "bl_idname", "themes", "ui_styles", "active_asset_library",
+                                  "studio_lights"})
+
+
+def preferences_state():
+    preferences = bpy.context.preferences
+    return rna_values(preferences, PREFERENCES_LEFT_OUT), [light.name for light in preferences.studio_lights]
+
+
+def full_reset():
+    """Blender's factory reset (see the module docstring), remembering the factory preferences."""
+    from bumpkit import render
+
+    scene = render.reset()
+    full_reset.factory_preferences = preferences_state()
+    return scene
+
+
+def quick_reset():
+    """The factory startup file as an empty file, without touching preferences or add-ons."""
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    return bpy.context.scene
+
+
+def reset_for(item):
+    """The empty file ``item`` starts from: the full reset for a test that renders, after a test
+    that changed the preferences, and the first time; the quick one otherwise."""
+    factory = getattr(full_reset, "factory_preferences", None)
+    if "render" in item.keywords or factory is None or preferences_state() != factory:
+        return full_reset()
+    return quick_reset()
+
+
 @pytest.fixture(autouse=True)
 def fresh_file(request):
     """An empty file before every test that needs Blender, so no test sees another's data;
@@ -236,9 +330,7 @@ def fresh_file(request):
     probe = request.config._bumpkit_render_probe
     probe.write_text("")
     if needs_blender(request.node):
-        from bumpkit import render
-
-        yield render.reset()
+        yield reset_for(request.node)
     else:
         with closed_bpy() as uses:
             yield None
