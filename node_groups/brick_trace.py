@@ -98,9 +98,15 @@ def _exact_normal(g, walked, p, depth, cx, cy, frame):
     return g.normalize(g.scale(t, nx) + g.scale(b, ny) + g.scale(n, plane))
 
 
-def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None):
+def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
+          stops=()):
     """Fill ``tree`` with the exact tracer of the brick ``values`` (brick keywords; Bevel 0);
-    ``height``: the brick's height group (the soft self-shadow reads it)."""
+    ``height``: the brick's height group (the soft self-shadow reads it).
+
+    ``stops`` (rising stage numbers below ``cell_steps``): besides the outputs after the last
+    stage, the hit as it stands after each stage k of ``stops``: "Go k" (1 while the ray has not
+    hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
+    reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs)."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
@@ -114,13 +120,17 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         add_socket(tree, "Light Direction", "INPUT", "NodeSocketVector", default=(0.0, 0.0, 1.0),
                    description="world-space direction towards the light")
         add_param(tree, pom_core.SHARPNESS)
-    for name, kind, description in (("UV", "NodeSocketVector", "traced UV"),
-                                    ("Height", "NodeSocketFloat", "ray height at the hit (1 top, 0 deepest)"),
-                                    ("Depth", "NodeSocketFloat", "depth of the hit below the mesh surface"),
-                                    ("Normal", "NodeSocketVector", "world-space normal at the hit"),
-                                    ("Shadow", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"),
-                                    ("Alpha", "NodeSocketFloat", "always 1 (the brick tiles)"),
-                                    ("Cell Steps", "NodeSocketFloat", "stages used before the hit")):
+    outputs = (("UV", "NodeSocketVector", "traced UV"),
+               ("Height", "NodeSocketFloat", "ray height at the hit (1 top, 0 deepest)"),
+               ("Depth", "NodeSocketFloat", "depth of the hit below the mesh surface"),
+               ("Normal", "NodeSocketVector", "world-space normal at the hit"),
+               ("Shadow", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"),
+               ("Alpha", "NodeSocketFloat", "always 1 (the brick tiles)"),
+               ("Cell Steps", "NodeSocketFloat", "stages used before the hit"))
+    check_stops(stops, cell_steps)
+    outputs += tuple((name, kind, f"{description} after stage {k}") for k in stops
+                     for name, kind, description in _stop_outputs(k, shadow_steps))
+    for name, kind, description in outputs:
         add_socket(tree, name, "OUTPUT", kind, description=description)
 
     g = Graph(tree)
@@ -150,27 +160,61 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
               "seed": g.input("Seed"), "hv": g.input("Height Variance"), "half_tilt": g.input("Tilt") * 0.5,
               "mortar_level": 1.0 - g.input("Mortar Depth"), "bx_safe": g.max(bx, brick_core.TINY),
               "by_safe": g.max(by, brick_core.TINY)}
-    walked = g.repeat(cell_steps, STAGE_GROUP_NAME, {}, _stage,
-                      state={key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y",
-                                                  "start_x", "start_y")} | {"h": 1.0, "go": 1.0}, shared=shared)
-    hit = walked["hit"] + walked["go"] * walked["h"]  # the built stages ran out: the last boundary
-    uv_hit = g.vmath("MULTIPLY_ADD", p, hit - ref, uv0)
+    start = {key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y", "start_x",
+                                  "start_y")} | {"h": 1.0, "go": 1.0}
+    reads = pom._Reads(g, height, False, p, ref, uv0)
+    frame = (t, b_, n)
 
+    def finish(walked):  # the hit after the stages so far (the last boundary while the ray goes on)
+        hit = walked["hit"] + walked["go"] * walked["h"]
+        uv_hit = g.vmath("MULTIPLY_ADD", p, hit - ref, uv0)
+        shadow = pom._self_shadow(g, reads, frame, depth, None, uv_hit, hit, shadow_steps) if shadow_steps else 1.0
+        return hit, uv_hit, shadow, _exact_normal(g, walked, p, depth, cx, cy, frame)
+
+    walked, done = start, 0
+    for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
+        walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
+                          shared=shared)
+        done = k
+        if k < cell_steps:
+            _, uv_hit, shadow, normal = finish(walked)
+            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": walked["go"]}
+            for output, _, _ in _stop_outputs(k, shadow_steps):
+                g.output(output, values[output])
+    hit, uv_hit, shadow, normal = finish(walked)
     g.output("UV", uv_hit)
     g.output("Height", hit)
     g.output("Depth", (ref - hit) * depth)
     g.output("Alpha", 1.0)
     g.output("Cell Steps", walked["stages"])
-    reads = pom._Reads(g, height, False, p, ref, uv0)
-    frame = (t, b_, n)
-    g.output("Shadow", pom._self_shadow(g, reads, frame, depth, None, uv_hit, hit, shadow_steps)
-             if shadow_steps else 1.0)
-    g.output("Normal", _exact_normal(g, walked, p, depth, cx, cy, frame))
+    g.output("Shadow", shadow)
+    g.output("Normal", normal)
     return tree
 
 
-def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None):
-    """The exact tracer group ``name`` for the brick ``values`` (reused when unchanged)."""
+def check_stops(stops, cell_steps):
+    """Refuse ``stops`` that are not rising whole numbers from 1 to below ``cell_steps``."""
+    stops = list(stops)
+    if not (all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k < cell_steps for k in stops)
+            and stops == sorted(set(stops))):
+        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 1 to {cell_steps - 1} "
+                         "(below the cell steps)")
+
+
+def _stop_outputs(k, shadow_steps):
+    """The outputs after stage ``k`` of ``stops``: (name, socket type, description)."""
+    outputs = [(f"UV {k}", "NodeSocketVector", "traced UV"),
+               (f"Normal {k}", "NodeSocketVector", "world-space normal at the hit"),
+               (f"Go {k}", "NodeSocketFloat", "1 while the ray has not hit")]
+    if shadow_steps:
+        outputs.append((f"Shadow {k}", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"))
+    return outputs
+
+
+def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
+           stops=()):
+    """The exact tracer group ``name`` for the brick ``values`` (reused when unchanged);
+    ``stops`` as :func:`build`."""
     core.check_exact(values or {})
     if not (isinstance(cell_steps, int) and not isinstance(cell_steps, bool)
             and core.CELL_STEPS.min <= cell_steps <= core.CELL_STEPS.max):
@@ -178,7 +222,8 @@ def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_step
     pom_core.check_count("shadow_steps", shadow_steps, pom_core.MAX_SHADOW)
     from .brick import _values
 
-    options = dict(height=height.name, cell_steps=cell_steps, shadow_steps=shadow_steps, uv_map=uv_map, values=_values(values or {}))
+    options = dict(height=height.name, cell_steps=cell_steps, shadow_steps=shadow_steps, uv_map=uv_map,
+                   values=_values(values or {}), **({"stops": list(stops)} if stops else {}))
     return TECHNIQUE.ensure(options, lambda tree: build(tree, height, cell_steps=cell_steps, shadow_steps=shadow_steps,
-                                                         uv_map=uv_map, values=values),
+                                                         uv_map=uv_map, values=values, stops=stops),
                             name)

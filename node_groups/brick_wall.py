@@ -53,7 +53,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
                      brick_roughness=BRICK_ROUGHNESS.default, mortar_roughness=MORTAR_ROUGHNESS.default,
                      normal_scheme=4, texel=TEXEL.default, uv_map="UVMap", aovs=False, height_source=None,
                      dspatch=None, light=None, bake_size=0, camera_rays_only=False, search="linear", tracing="steps",
-                     cell_steps=None, **brick_values):
+                     cell_steps=None, early_out=True, **brick_values):
     """Fill ``material``'s node tree; its node groups are named after the material.
 
     ``brick_values``: keywords of ``addon.core.brick.brick_field``; ``depth`` (UV units),
@@ -78,7 +78,10 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     ``tracing``: ``"steps"`` (the linear search above) or ``"exact"`` (``node_groups/brick_trace.py``:
     the ray meets the brick planes exactly, ``cell_steps`` pieces at most, default
     :func:`exact_cell_steps`; Bevel 0, the procedural height only: no ``dspatch`` height,
-    ``height_source`` or ``bake_size``).
+    ``height_source`` or ``bake_size``). ``early_out`` (exact tracing): Cycles renders a tree of
+    Mix Shaders that stops after the stage where the ray hits (see :func:`_early_out`), EEVEE the
+    one chain of all stages (each engine has its own Material Output); ``False``: one chain for
+    both.
     """
     for param, value in ((DEPTH, depth), (BRICK_ROUGHNESS, brick_roughness), (MORTAR_ROUGHNESS, mortar_roughness),
                          (TEXEL, texel)):
@@ -129,13 +132,15 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         else:
             height = image_height_group(image, interpolation="Linear", extension="REPEAT", name=f"{name} Baked Height")
     bricks = brick_group(f"{name} Brick", **brick_values)
+    stops = ()
     if tracing == "exact":
         from .brick_trace import ensure as ensure_exact_group
 
         steps = exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps
+        stops = early_out_stops(steps, camera_rays_only) if early_out else ()
         tracer = ensure_exact_group(height, name=f"{name} Tracing", cell_steps=steps,
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
-                                    values=brick_values)
+                                    values=brick_values, stops=stops)
     else:
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                                   refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,
@@ -152,28 +157,39 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         from .lights import drive_light_direction
 
         drive_light_direction(trace.inputs["Light Direction"], light)
-    traced_uv = g.out(trace, "UV")
-    brick = g.node("ShaderNodeGroup", {"UV": traced_uv}, node_tree=bricks)
-
-    color = g.out(brick, "Color")
-    if self_shadow:
-        color = g.scale(color, g.out(trace, "Shadow"))
-    mask = g.out(brick, "Mask")
-    roughness = g.math("MULTIPLY_ADD", mask, brick_roughness - mortar_roughness, mortar_roughness)
-    if varied is None:
-        normal = g.out(trace, "Normal")
-    else:  # normals of the varied height at the traced UV
+    if varied is not None:
         from .normals import ensure as ensure_normal_group
 
         normal_group = ensure_normal_group(varied, scheme=normal_scheme, world=True, uv_map=uv_map,
                                            name=f"{name} DSPatch Normal")
-        normal = g.out(g.node("ShaderNodeGroup", {"UV": traced_uv, "Strength": depth, "Texel U": texel,
-                                                  "Texel V": texel}, node_tree=normal_group), "World Normal")
-    bsdf = g.out(g.node("ShaderNodeBsdfPrincipled", {"Base Color": color, "Roughness": roughness, "Normal": normal}),
-                 "BSDF")
+
+    def shade(traced_uv, normal, shadow):
+        """The Principled BSDF of the brick at ``traced_uv`` (and its brick node and mask)."""
+        brick = g.node("ShaderNodeGroup", {"UV": traced_uv}, node_tree=bricks)
+        color = g.out(brick, "Color")
+        if self_shadow:
+            color = g.scale(color, shadow)
+        mask = g.out(brick, "Mask")
+        roughness = g.math("MULTIPLY_ADD", mask, brick_roughness - mortar_roughness, mortar_roughness)
+        if varied is not None:  # normals of the varied height at the traced UV
+            normal = g.out(g.node("ShaderNodeGroup", {"UV": traced_uv, "Strength": depth, "Texel U": texel,
+                                                      "Texel V": texel}, node_tree=normal_group), "World Normal")
+        bsdf = g.node("ShaderNodeBsdfPrincipled", {"Base Color": color, "Roughness": roughness, "Normal": normal})
+        return g.out(bsdf, "BSDF"), brick, mask
+
+    traced_uv = g.out(trace, "UV")
+    bsdf, brick, mask = shade(traced_uv, g.out(trace, "Normal"), g.out(trace, "Shadow"))
+    if stops:
+        cycles = _early_out(g, trace, stops, shade, self_shadow, bsdf)
     if camera_rays_only:
         bsdf = _camera_rays_only(g, bsdf, bricks, uv_map, brick_roughness, mortar_roughness)
-    g.node("ShaderNodeOutputMaterial", {"Surface": bsdf})
+        if stops:
+            cycles = _camera_rays_only(g, cycles, bricks, uv_map, brick_roughness, mortar_roughness)
+    if not stops:
+        g.node("ShaderNodeOutputMaterial", {"Surface": bsdf})
+    else:  # EEVEE compiles the one chain of stages, Cycles the branches
+        g.node("ShaderNodeOutputMaterial", {"Surface": bsdf}, target="EEVEE")
+        g.node("ShaderNodeOutputMaterial", {"Surface": cycles}, target="CYCLES")
     if aovs:
         for socket, aov in ((g.out(brick, "ID"), "brick_id"), (mask, "brick_mask"), (traced_uv, "traced_uv"),
                             (g.out(trace, "Height"), "traced_height")):
@@ -208,6 +224,38 @@ def exact_cell_steps(depth, brick_values):
 
     bound = brick_trace.cell_steps_bound(depth, EXACT_VIEW_DEG, brick_values)
     return min(bound, brick_trace.CELL_STEPS.max)
+
+
+CYCLES_CLOSURES = 64  # Cycles' closures per shader (it warns past them); a Principled BSDF counts
+PRINCIPLED_CLOSURES = 12  # (scene/graph.cpp, ShaderGraph::get_num_closures)
+
+
+def early_out_stops(steps, camera_rays_only=False):
+    """The stages before the last after which Cycles' shader of the exact tracer can stop
+    (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
+    for the last stage within Cycles' closure count (one fewer beside the Camera Rays Only BSDF)."""
+    branches = CYCLES_CLOSURES // PRINCIPLED_CLOSURES - int(bool(camera_rays_only))
+    return tuple(range(1, min(branches, steps)))
+
+
+def _early_out(g, trace, stops, shade, self_shadow, last):
+    """Cycles' shader of the exact tracer: after each stage k of ``stops`` a Mix Shader with
+    factor "Go k" chooses between the brick shaded at stage k's hit and the shader of the later
+    stages, the last of them ``last``, the brick shaded at the tracer's own hit (after every stage).
+
+    Cycles' SVM compiles the nodes that feed only one input of a Mix Shader behind a jump taken
+    when that input's weight is zero (scene/svm.cpp, SVMCompiler::generate_multi_closure), so a
+    shading point runs the stages up to the first stop after its hit, one shading of the brick,
+    and skips the rest."""
+    def shaded(k):
+        return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
+                     g.out(trace, f"Shadow {k}") if self_shadow else None)[0]
+
+    shader = last
+    for k in reversed(stops):
+        shader = g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, f"Go {k}"), 1: shaded(k), 2: shader}),
+                       "Shader")
+    return shader
 
 
 def _variation_options(dspatch):

@@ -59,10 +59,15 @@ def test_exact_nodes_match_the_numpy_reference(view_deg):
 
 
 def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
-    exact = brick_wall_material("Exact", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8)
-    nodes = sum(count_nodes(exact.node_tree, recursive=True).values())
-    steps = brick_wall_material("Steps", depth=0.03, bricks_x=4, bricks_y=8)
-    assert nodes < sum(count_nodes(steps.node_tree, recursive=True).values()) / 2
+    def nodes(material):
+        return sum(count_nodes(material.node_tree, recursive=True).values())
+
+    chain = nodes(brick_wall_material("Exact", depth=0.03, tracing="exact", early_out=False, bricks_x=4, bricks_y=8))
+    steps = nodes(brick_wall_material("Steps", depth=0.03, bricks_x=4, bricks_y=8))
+    assert chain < steps / 2
+    # Cycles' early-out adds a shading of the brick and a hit per stop, not stages
+    early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
+    assert chain < early_out < chain * 1.5, (chain, early_out)
     for options, message in (({"bevel": 0.01}, "tracing='exact': bevel=0.01: the exact tracer allows only 0"),
                              ({"bake_size": 512}, "tracing='exact': it traces the procedural brick only"),
                              ({"tracing": "cones"}, "tracing='cones': allowed are 'steps', 'exact'"),
@@ -155,3 +160,51 @@ def test_exact_wall_renders_finite_at_grazing_views_with_self_shadow(engine):
         mask = result.aovs["brick_mask"][covered]
         if view_deg < 80.0:
             assert (mask > 0.5).any() and (mask < 0.5).any(), view_deg
+
+
+def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image():
+    """Cycles' output is a tree of Mix Shaders, one per stop, its factor the stop's "Go"; EEVEE's
+    is the one chain. Rays that hit in every branch (stages 1 … past the last early stop) render
+    the same pixels as the one chain of all stages (early_out=False), self-shadow included."""
+    from bumpkit.node_groups.brick_wall import early_out_stops
+
+    view_deg, steps = 70.0, 8
+    deep = dict(bricks_x=8, bricks_y=16, mortar=0.25, tilt=0.6, height_variance=0.6, mortar_depth=0.9, seed=4)
+    options = dict(depth=DEPTH, tracing="exact", cell_steps=steps, self_shadow=True, shadow_steps=3, **deep)
+    stops = early_out_stops(steps)
+    assert stops == (1, 2, 3, 4)
+    plane = render.uv_plane(2.0)
+    render.sun((0.3, -0.4, -1.0))
+    render.world_color((0.05, 0.05, 0.05))
+    render.camera_ortho(2.0, view_deg=view_deg, azimuth_deg=30.0)
+    images = {}
+    for early_out in (True, False):
+        material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)
+        if early_out:  # the surface UV (an AOV that reads no stage, so it forces none)
+            uv = material.node_tree.nodes.new("ShaderNodeUVMap")
+            render.aov_output(material.node_tree, uv.outputs["UV"], "uv")
+        result = render.render(resolution=(48, 48), aovs={"uv": "COLOR"} if early_out else None)
+        images[early_out] = result.combined
+        outputs = {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+        if not early_out:
+            assert list(outputs) == ["ALL"]
+            continue
+        assert sorted(outputs) == ["CYCLES", "EEVEE"]
+        assert outputs["EEVEE"].inputs["Surface"].links[0].from_node.bl_idname == "ShaderNodeBsdfPrincipled"
+        mix, facs = outputs["CYCLES"].inputs["Surface"].links[0].from_node, []
+        while mix.bl_idname == "ShaderNodeMixShader":
+            facs.append(mix.inputs[0].links[0].from_socket.name)
+            assert mix.inputs[1].links[0].from_node.bl_idname == "ShaderNodeBsdfPrincipled"
+            mix = mix.inputs[2].links[0].from_node
+        assert facs == [f"Go {k}" for k in stops]
+        assert mix == outputs["EEVEE"].inputs["Surface"].links[0].from_node  # the last stage's
+        # where the rays hit: the numpy reference fed the rendered surface UVs (no AOV of the
+        # material's own, so Cycles compiles the branches without forcing every stage)
+        uv0 = result.aovs["uv"][..., :2][result.alpha > 0.5]
+        view = np.tile(bench.view_vector(view_deg), (len(uv0), 1)).astype(np.float32)
+        used = brick_trace.trace_bricks(uv0, view, depth=DEPTH, cell_steps=steps, **deep).steps
+        branch = np.searchsorted(np.array(stops), used)
+        assert set(branch) == set(range(len(stops) + 1)), np.bincount(used)
+        assert (used > stops[-1] + 1).any()  # the last branch runs more than one stage
+    difference = np.abs(images[True] - images[False]).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
