@@ -166,3 +166,28 @@ def test_normals_are_the_hit_piece_planes_and_walls_face_the_ray():
     reference = pom.hit_normal(lambda q: brick.brick_height(q[:, 0], q[:, 1], **values), trace.uv[flat],
                                scheme="central", texel=(texel, texel), depth=0.05)
     np.testing.assert_allclose(normal[flat], reference, atol=2e-3)
+
+
+@pytest.mark.parametrize("values, depth", [
+    ({"bricks_x": 24, "bricks_y": 60, "equal_joints": True}, 0.0015),  # the sidebar's wall
+    ({"bricks_x": 24, "bricks_y": 60, "equal_joints": True}, 0.02),
+    ({"equal_joints": True, "tilt": 1.0, "seed": 3}, 0.05),
+    ({"mortar": 1.0}, 0.1),
+    ({"mortar": 0.5, "bricks_x": 3, "bricks_y": 7}, 0.2),
+    ({"tilt": 1.0, "height_variance": 1.0, "mortar_depth": 1.0}, 0.3),
+])
+def test_the_whole_count_bound_covers_every_ray_up_to_its_view_angle(values, depth):
+    """Random rays up to 80° (half of them at 80°, any azimuth) never need more stages than
+    ``cell_steps_bound``; at the sidebar's wall the bound is reached (5 of the 7 the per-row
+    count gave), so it cannot be lower."""
+    rng = np.random.default_rng(3)
+    count = 40_000
+    uv = rng.random((count, 2)).astype(F)
+    deg = np.where(rng.random(count) < 0.5, 80.0, rng.uniform(0.0, 80.0, count))
+    t, a = np.radians(deg), rng.uniform(0.0, 2.0 * np.pi, count)
+    view = np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), np.cos(t)], -1).astype(F)
+    bound = brick_trace.cell_steps_bound(depth, 80.0, values)
+    used = brick_trace.trace_bricks(uv, view, depth=depth, cell_steps=min(64, bound + 8), **values).steps
+    assert used.max() <= bound, (used.max(), bound)
+    if depth == 0.0015:
+        assert bound == used.max() == 5

@@ -10,7 +10,7 @@ from bumpkit import render
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import brick_trace
-from bumpkit.node_groups.brick_wall import brick_wall_material
+from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
 
@@ -62,12 +62,17 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     def nodes(material):
         return sum(count_nodes(material.node_tree, recursive=True).values())
 
-    chain = nodes(brick_wall_material("Exact", depth=0.03, tracing="exact", early_out=False, bricks_x=4, bricks_y=8))
+    def chain(name, **options):
+        return nodes(brick_wall_material(name, depth=0.03, tracing="exact", early_out=False, bricks_x=4, bricks_y=8,
+                                         **options))
+
+    exact = chain("Exact")
     steps = nodes(brick_wall_material("Steps", depth=0.03, bricks_x=4, bricks_y=8))
-    assert chain < steps / 2
-    # Cycles' early-out adds a shading of the brick and a hit per stop, not stages
+    assert exact < steps / 2
+    # Cycles' early-out adds per stop a shading of the brick and the hit there: fewer nodes than a stage
     early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
-    assert chain < early_out < chain * 1.5, (chain, early_out)
+    stage = chain("One More", cell_steps=exact_cell_steps(0.03, {}) + 1) - exact
+    assert 0 < (early_out - exact) / len(early_out_stops(exact_cell_steps(0.03, {}))) < stage, (exact, early_out, stage)
     for options, message in (({"bevel": 0.01}, "tracing='exact': bevel=0.01: the exact tracer allows only 0"),
                              ({"bake_size": 512}, "tracing='exact': it traces the procedural brick only"),
                              ({"tracing": "cones"}, "tracing='cones': allowed are 'steps', 'exact'"),
@@ -132,7 +137,7 @@ def test_sidebar_runs_exact_bricks_by_default_and_says_which_tracer_runs(addon):
     plane = render.uv_plane(2.0)
     generator = gen.get("brick_wall")
     material, _ = gen.apply([plane], "brick_wall", {})
-    assert material["bumpkit_note"].startswith("Tracing: exact bricks, 7 cell steps")
+    assert material["bumpkit_note"].startswith("Tracing: exact bricks, 5 cell steps")
     tracers = [n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Depth" in n.inputs]
     assert "Cell Steps" in tracers[0].outputs
     assert "Max Steps" not in generator.shown(generator.check({}))
@@ -166,8 +171,6 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     """Cycles' output is a tree of Mix Shaders, one per stop, its factor the stop's "Go"; EEVEE's
     is the one chain. Rays that hit in every branch (stages 1 … past the last early stop) render
     the same pixels as the one chain of all stages (early_out=False), self-shadow included."""
-    from bumpkit.node_groups.brick_wall import early_out_stops
-
     view_deg, steps = 70.0, 8
     deep = dict(bricks_x=8, bricks_y=16, mortar=0.25, tilt=0.6, height_variance=0.6, mortar_depth=0.9, seed=4)
     options = dict(depth=DEPTH, tracing="exact", cell_steps=steps, self_shadow=True, shadow_steps=3, **deep)

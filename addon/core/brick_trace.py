@@ -66,12 +66,19 @@ def cell_steps_bound(depth, view_deg, values, tile=(1.0, 1.0)):
 
     The ray runs down to :func:`lowest_height`, so its UV projection is at most
     ``L = (1 - lowest)·depth·tan(θ)/tile`` long per axis (θ clamped as the tracer clamps
-    ``view.z``), ``Lx = L·Bricks X``, ``Ly = L·Bricks Y`` cells. Along an axis a length ``l``
-    crosses at most ``min(2·floor(l) + 2, floor(l / gap) + 1)`` lines (two per cell, ``gap``
-    apart at least: the smaller of the brick's and the mortar's share; one per cell without
-    mortar). The ray touches at most ``floor(Ly) + 2`` rows, in each at most the head-joint lines
-    of the whole ``Lx``, and the tile border (fractional Bricks X) ``floor(Lu) + 1`` times.
-    Pieces = crossings + 1.
+    ``view.z``), ``Lx = L·Bricks X``, ``Ly = L·Bricks Y`` cells. Every stage but the last ends on
+    a line the ray crosses, so pieces = crossings + 1. Along an axis a length ``l`` crosses at
+    most ``min(2·floor(l) + 2, floor(l / gap) + 1)`` lines (two per cell, ``gap`` apart at least:
+    the smaller of the brick's and the mortar's share; one per cell without mortar). The ray
+    touches at most ``floor(Ly) + 2`` rows, in each at most the head-joint lines of the whole
+    ``Lx``, and the tile border (fractional Bricks X) ``floor(Lu) + 1`` times.
+
+    With whole counts a tighter count holds, and the smaller is taken: the ray's projection is
+    straight, so it meets each position along u at most once, there in one row; the head-joint
+    lines it crosses are therefore distinct positions of the lines of both row parities (odd
+    rows shifted half a cell) within ``Lx``, and the row and bed-joint lines distinct positions
+    within ``Ly`` (:func:`_most_in_window`; windows widened by 2 ``NUDGE`` for the overshoot of
+    each stage past its line).
     """
     p = {**brick_core.DEFAULTS, **values}
     z = max(math.cos(math.radians(view_deg)), pom.Z_MIN)
@@ -88,7 +95,19 @@ def cell_steps_bound(depth, view_deg, values, tile=(1.0, 1.0)):
     ly, lx = lv * p["bricks_y"], lu * p["bricks_x"]
     rows = math.floor(ly) + 2
     borders = 0 if float(p["bricks_x"]).is_integer() else math.floor(lu) + 1
-    return 1 + lines(ly, my) + rows * lines(lx, mx) + borders
+    bound = 1 + lines(ly, my) + rows * lines(lx, mx) + borders
+    if float(p["bricks_x"]).is_integer() and float(p["bricks_y"]).is_integer():
+        margin = 2.0 * NUDGE
+        head_joints = _most_in_window([0.0, 1.0 - mx, 0.5, 1.5 - mx], lx + margin)
+        bound = min(bound, 1 + _most_in_window([0.0, 1.0 - my], ly + margin) + head_joints)
+    return bound
+
+
+def _most_in_window(positions, length):
+    """The most points of the periodic set ``positions + k`` (k whole) in a closed window
+    ``length`` long (a window holding the most can start at one of them)."""
+    points = np.unique(np.mod(np.asarray(positions, np.float64), 1.0))
+    return int(max((np.floor(start + length - points) - np.ceil(start - points) + 1).sum() for start in points))
 
 
 def _forward(coordinate, nudge):
