@@ -88,6 +88,30 @@ def _stage(g, state, b):
             "start_x": start_x, "start_y": 1.0 - start_x}
 
 
+def _entry_piece(g, b):
+    """The shortcut before the stages: where the ray meets the plane of the piece it enters
+    (classified ahead of the entry as a stage does) inside that same piece, the hit there in a
+    state of ``walk``'s keys, with "go" 0 — what the first stage finds, up to float rounding;
+    elsewhere "go" 1 (a wall at the entry, a ray that leaves the piece first or reaches the
+    bottom), and the stages decide."""
+    entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
+    ahead_u, ahead_v = _forward(g, entry.x, b["nudge_u"]), _forward(g, entry.y, b["nudge_v"])
+    top, slope_u, slope_v = _piece_plane(g, ahead_u, ahead_v, b)
+    top = top - (slope_u * (b["nudge_u"] * b["cx"]) + slope_v * (b["nudge_v"] * b["cy"]))  # at the entry
+    above = 1.0 - top
+    closing = 1.0 - (slope_u * b["rate_x"] + slope_v * b["rate_y"])  # ray minus plane height per unit of h
+    hit = 1.0 - above / g.max(closing, pom_core.DENOM_MIN)
+    landed = g.vmath("MULTIPLY_ADD", b["p"], hit - b["ref"], b["uv0"])
+    (ax, ay, a_id), (hx, hy, h_id) = (cells(g, u, v, b["cx"], b["cy"]) for u, v in ((ahead_u, ahead_v),
+                                                                                    (landed.x, landed.y)))
+    same = (g.math("COMPARE", a_id, h_id, 0.0) * g.math("COMPARE", g.less(ax, b["bx"]), g.less(hx, b["bx"]), 0.0)
+            * g.math("COMPARE", g.less(ay, b["by"]), g.less(hy, b["by"]), 0.0))
+    found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * same
+    zero = g.value(0.0)
+    return {"hit": hit, "go": 1.0 - found, "h": zero, "wall_x": zero, "wall_y": zero, "slope_u": slope_u,
+            "slope_v": slope_v}
+
+
 def _exact_normal(g, walked, p, depth, cx, cy, frame):
     """``core.exact_normal`` in world space: the hit piece's plane, or the side wall met."""
     t, b, n = frame
@@ -106,7 +130,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     ``stops`` (rising stage numbers below ``cell_steps``): besides the outputs after the last
     stage, the hit as it stands after each stage k of ``stops``: "Go k" (1 while the ray has not
     hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
-    reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs)."""
+    reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs);
+    stop 0 is the shortcut of :func:`_entry_piece`, before any stage."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
@@ -177,8 +202,9 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
                           shared=shared)
         done = k
         if k < cell_steps:
-            _, uv_hit, shadow, normal = finish(walked)
-            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": walked["go"]}
+            state = _entry_piece(g, shared) if k == 0 else walked
+            _, uv_hit, shadow, normal = finish(state)
+            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": state["go"]}
             for output, _, _ in _stop_outputs(k, shadow_steps):
                 g.output(output, values[output])
     hit, uv_hit, shadow, normal = finish(walked)
@@ -193,11 +219,11 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
 
 
 def check_stops(stops, cell_steps):
-    """Refuse ``stops`` that are not rising whole numbers from 1 to below ``cell_steps``."""
+    """Refuse ``stops`` that are not rising whole numbers from 0 to below ``cell_steps``."""
     stops = list(stops)
-    if not (all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k < cell_steps for k in stops)
+    if not (all(isinstance(k, int) and not isinstance(k, bool) and 0 <= k < cell_steps for k in stops)
             and stops == sorted(set(stops))):
-        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 1 to {cell_steps - 1} "
+        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 0 to {cell_steps - 1} "
                          "(below the cell steps)")
 
 

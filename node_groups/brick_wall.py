@@ -235,7 +235,7 @@ def early_out_stops(steps, camera_rays_only=False):
     (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
     for the last stage within Cycles' closure count (one fewer beside the Camera Rays Only BSDF)."""
     branches = CYCLES_CLOSURES // PRINCIPLED_CLOSURES - int(bool(camera_rays_only))
-    return tuple(range(1, min(branches, steps)))
+    return tuple(range(0, min(branches - 1, steps)))
 
 
 def _early_out(g, trace, stops, shade, self_shadow, last):

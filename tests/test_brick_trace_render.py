@@ -69,10 +69,12 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     exact = chain("Exact")
     steps = nodes(brick_wall_material("Steps", depth=0.03, bricks_x=4, bricks_y=8))
     assert exact < steps / 2
-    # Cycles' early-out adds per stop a shading of the brick and the hit there: fewer nodes than a stage
+    # Cycles' early-out adds per stop a shading of the brick and the hit there (stop 0 also the
+    # shortcut into the entry piece): fewer nodes than a stage per branch
     early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
     stage = chain("One More", cell_steps=exact_cell_steps(0.03, {}) + 1) - exact
-    assert 0 < (early_out - exact) / len(early_out_stops(exact_cell_steps(0.03, {}))) < stage, (exact, early_out, stage)
+    branches = len(early_out_stops(exact_cell_steps(0.03, {}))) + 1
+    assert 0 < early_out - exact < branches * stage, (exact, early_out, stage)
     for options, message in (({"bevel": 0.01}, "tracing='exact': bevel=0.01: the exact tracer allows only 0"),
                              ({"bake_size": 512}, "tracing='exact': it traces the procedural brick only"),
                              ({"tracing": "cones"}, "tracing='cones': allowed are 'steps', 'exact'"),
@@ -168,14 +170,15 @@ def test_exact_wall_renders_finite_at_grazing_views_with_self_shadow(engine):
 
 
 def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image():
-    """Cycles' output is a tree of Mix Shaders, one per stop, its factor the stop's "Go"; EEVEE's
-    is the one chain. Rays that hit in every branch (stages 1 … past the last early stop) render
-    the same pixels as the one chain of all stages (early_out=False), self-shadow included."""
+    """Cycles' output is a tree of Mix Shaders, one per stop, its factor the stop's "Go" (stop 0:
+    the hit in the piece the ray enters, before any stage); EEVEE's is the one chain. Rays that
+    hit in every branch (stages 1 … past the last stop) render the same pixels as the one chain
+    of all stages (early_out=False), self-shadow included."""
     view_deg, steps = 70.0, 8
     deep = dict(bricks_x=8, bricks_y=16, mortar=0.25, tilt=0.6, height_variance=0.6, mortar_depth=0.9, seed=4)
     options = dict(depth=DEPTH, tracing="exact", cell_steps=steps, self_shadow=True, shadow_steps=3, **deep)
     stops = early_out_stops(steps)
-    assert stops == (1, 2, 3, 4)
+    assert stops == (0, 1, 2, 3) and early_out_stops(steps, camera_rays_only=True) == (0, 1, 2)
     plane = render.uv_plane(2.0)
     render.sun((0.3, -0.4, -1.0))
     render.world_color((0.05, 0.05, 0.05))
@@ -206,8 +209,7 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
         uv0 = result.aovs["uv"][..., :2][result.alpha > 0.5]
         view = np.tile(bench.view_vector(view_deg), (len(uv0), 1)).astype(np.float32)
         used = brick_trace.trace_bricks(uv0, view, depth=DEPTH, cell_steps=steps, **deep).steps
-        branch = np.searchsorted(np.array(stops), used)
-        assert set(branch) == set(range(len(stops) + 1)), np.bincount(used)
-        assert (used > stops[-1] + 1).any()  # the last branch runs more than one stage
+        assert set(used) >= set(range(1, stops[-1] + 3)), np.bincount(used)  # every branch, and the last
+        # one runs more than one stage
     difference = np.abs(images[True] - images[False]).max(-1)
     assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
