@@ -20,7 +20,7 @@ from .idioms import select
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=2, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=3, parameters=TRACED)
 
 
 def _forward(g, coordinate, nudge):
@@ -107,8 +107,7 @@ def _entry_piece(g, b):
     same = (g.math("COMPARE", a_id, h_id, 0.0) * g.math("COMPARE", g.less(ax, b["bx"]), g.less(hx, b["bx"]), 0.0)
             * g.math("COMPARE", g.less(ay, b["by"]), g.less(hy, b["by"]), 0.0))
     found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * same
-    zero = g.value(0.0)
-    return {"hit": hit, "go": 1.0 - found, "h": zero, "wall_x": zero, "wall_y": zero, "slope_u": slope_u,
+    return {"hit": hit, "go": 1.0 - found, "h": 0.0, "wall_x": 0.0, "wall_y": 0.0, "slope_u": slope_u,
             "slope_v": slope_v}
 
 
@@ -190,11 +189,18 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     reads = pom._Reads(g, height, False, p, ref, uv0)
     frame = (t, b_, n)
 
-    def finish(walked):  # the hit after the stages so far (the last boundary while the ray goes on)
+    def finish(walked, grouped=False):  # the hit after the stages so far (the last boundary while the ray goes on)
         hit = walked["hit"] + walked["go"] * walked["h"]
         uv_hit = g.vmath("MULTIPLY_ADD", p, hit - ref, uv0)
         shadow = pom._self_shadow(g, reads, frame, depth, None, uv_hit, hit, shadow_steps) if shadow_steps else 1.0
-        return hit, uv_hit, shadow, _exact_normal(g, walked, p, depth, cx, cy, frame)
+        if not grouped:
+            return hit, uv_hit, shadow, _exact_normal(g, walked, p, depth, cx, cy, frame)
+        # a stop's normal: one group for all stops, so the tracer group stays small to build
+        inputs = {key: walked[key] for key in ("wall_x", "wall_y", "slope_u", "slope_v")} | {
+            "p": p, "depth": depth, "cx": cx, "cy": cy, "t": t, "b": b_, "n": n}
+        normal = g.call(f"{STAGE_GROUP_NAME} Normal", {}, lambda sg, v: {"normal": _exact_normal(
+            sg, v, v["p"], v["depth"], v["cx"], v["cy"], (v["t"], v["b"], v["n"]))}, inputs)["normal"]
+        return hit, uv_hit, shadow, normal
 
     walked, done = start, 0
     for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
@@ -202,8 +208,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
                           shared=shared)
         done = k
         if k < cell_steps:
-            state = _entry_piece(g, shared) if k == 0 else walked
-            _, uv_hit, shadow, normal = finish(state)
+            state = g.call(f"{STAGE_GROUP_NAME} Entry", {}, _entry_piece, shared) if k == 0 else walked
+            _, uv_hit, shadow, normal = finish(state, grouped=True)
             values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": state["go"]}
             for output, _, _ in _stop_outputs(k, shadow_steps):
                 g.output(output, values[output])
