@@ -20,7 +20,7 @@ from .idioms import select
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=2, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=3, parameters=TRACED)
 
 
 def _forward(g, coordinate, nudge):
@@ -88,6 +88,29 @@ def _stage(g, state, b):
             "start_x": start_x, "start_y": 1.0 - start_x}
 
 
+def _entry_piece(g, b):
+    """The shortcut before the stages: where the ray meets the plane of the piece it enters
+    (classified ahead of the entry as a stage does) inside that same piece, the hit there in a
+    state of ``walk``'s keys, with "go" 0 — what the first stage finds, up to float rounding;
+    elsewhere "go" 1 (a wall at the entry, a ray that leaves the piece first or reaches the
+    bottom), and the stages decide."""
+    entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
+    ahead_u, ahead_v = _forward(g, entry.x, b["nudge_u"]), _forward(g, entry.y, b["nudge_v"])
+    top, slope_u, slope_v = _piece_plane(g, ahead_u, ahead_v, b)
+    top = top - (slope_u * (b["nudge_u"] * b["cx"]) + slope_v * (b["nudge_v"] * b["cy"]))  # at the entry
+    above = 1.0 - top
+    closing = 1.0 - (slope_u * b["rate_x"] + slope_v * b["rate_y"])  # ray minus plane height per unit of h
+    hit = 1.0 - above / g.max(closing, pom_core.DENOM_MIN)
+    landed = g.vmath("MULTIPLY_ADD", b["p"], hit - b["ref"], b["uv0"])
+    (ax, ay, a_id), (hx, hy, h_id) = (cells(g, u, v, b["cx"], b["cy"]) for u, v in ((ahead_u, ahead_v),
+                                                                                    (landed.x, landed.y)))
+    same = (g.math("COMPARE", a_id, h_id, 0.0) * g.math("COMPARE", g.less(ax, b["bx"]), g.less(hx, b["bx"]), 0.0)
+            * g.math("COMPARE", g.less(ay, b["by"]), g.less(hy, b["by"]), 0.0))
+    found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * same
+    return {"hit": hit, "go": 1.0 - found, "h": 0.0, "wall_x": 0.0, "wall_y": 0.0, "slope_u": slope_u,
+            "slope_v": slope_v}
+
+
 def _exact_normal(g, walked, p, depth, cx, cy, frame):
     """``core.exact_normal`` in world space: the hit piece's plane, or the side wall met."""
     t, b, n = frame
@@ -98,9 +121,16 @@ def _exact_normal(g, walked, p, depth, cx, cy, frame):
     return g.normalize(g.scale(t, nx) + g.scale(b, ny) + g.scale(n, plane))
 
 
-def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None):
+def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
+          stops=()):
     """Fill ``tree`` with the exact tracer of the brick ``values`` (brick keywords; Bevel 0);
-    ``height``: the brick's height group (the soft self-shadow reads it)."""
+    ``height``: the brick's height group (the soft self-shadow reads it).
+
+    ``stops`` (rising stage numbers below ``cell_steps``): besides the outputs after the last
+    stage, the hit as it stands after each stage k of ``stops``: "Go k" (1 while the ray has not
+    hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
+    reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs);
+    stop 0 is the shortcut of :func:`_entry_piece`, before any stage."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
@@ -114,13 +144,17 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         add_socket(tree, "Light Direction", "INPUT", "NodeSocketVector", default=(0.0, 0.0, 1.0),
                    description="world-space direction towards the light")
         add_param(tree, pom_core.SHARPNESS)
-    for name, kind, description in (("UV", "NodeSocketVector", "traced UV"),
-                                    ("Height", "NodeSocketFloat", "ray height at the hit (1 top, 0 deepest)"),
-                                    ("Depth", "NodeSocketFloat", "depth of the hit below the mesh surface"),
-                                    ("Normal", "NodeSocketVector", "world-space normal at the hit"),
-                                    ("Shadow", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"),
-                                    ("Alpha", "NodeSocketFloat", "always 1 (the brick tiles)"),
-                                    ("Cell Steps", "NodeSocketFloat", "stages used before the hit")):
+    outputs = (("UV", "NodeSocketVector", "traced UV"),
+               ("Height", "NodeSocketFloat", "ray height at the hit (1 top, 0 deepest)"),
+               ("Depth", "NodeSocketFloat", "depth of the hit below the mesh surface"),
+               ("Normal", "NodeSocketVector", "world-space normal at the hit"),
+               ("Shadow", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"),
+               ("Alpha", "NodeSocketFloat", "always 1 (the brick tiles)"),
+               ("Cell Steps", "NodeSocketFloat", "stages used before the hit"))
+    check_stops(stops, cell_steps)
+    outputs += tuple((name, kind, f"{description} after stage {k}") for k in stops
+                     for name, kind, description in _stop_outputs(k, shadow_steps))
+    for name, kind, description in outputs:
         add_socket(tree, name, "OUTPUT", kind, description=description)
 
     g = Graph(tree)
@@ -150,27 +184,69 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
               "seed": g.input("Seed"), "hv": g.input("Height Variance"), "half_tilt": g.input("Tilt") * 0.5,
               "mortar_level": 1.0 - g.input("Mortar Depth"), "bx_safe": g.max(bx, brick_core.TINY),
               "by_safe": g.max(by, brick_core.TINY)}
-    walked = g.repeat(cell_steps, STAGE_GROUP_NAME, {}, _stage,
-                      state={key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y",
-                                                  "start_x", "start_y")} | {"h": 1.0, "go": 1.0}, shared=shared)
-    hit = walked["hit"] + walked["go"] * walked["h"]  # the built stages ran out: the last boundary
-    uv_hit = g.vmath("MULTIPLY_ADD", p, hit - ref, uv0)
+    start = {key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y", "start_x",
+                                  "start_y")} | {"h": 1.0, "go": 1.0}
+    reads = pom._Reads(g, height, False, p, ref, uv0)
+    frame = (t, b_, n)
 
+    def finish(walked, grouped=False):  # the hit after the stages so far (the last boundary while the ray goes on)
+        hit = walked["hit"] + walked["go"] * walked["h"]
+        uv_hit = g.vmath("MULTIPLY_ADD", p, hit - ref, uv0)
+        shadow = pom._self_shadow(g, reads, frame, depth, None, uv_hit, hit, shadow_steps) if shadow_steps else 1.0
+        if not grouped:
+            return hit, uv_hit, shadow, _exact_normal(g, walked, p, depth, cx, cy, frame)
+        # a stop's normal: one group for all stops, so the tracer group stays small to build
+        inputs = {key: walked[key] for key in ("wall_x", "wall_y", "slope_u", "slope_v")} | {
+            "p": p, "depth": depth, "cx": cx, "cy": cy, "t": t, "b": b_, "n": n}
+        normal = g.call(f"{STAGE_GROUP_NAME} Normal", {}, lambda sg, v: {"normal": _exact_normal(
+            sg, v, v["p"], v["depth"], v["cx"], v["cy"], (v["t"], v["b"], v["n"]))}, inputs)["normal"]
+        return hit, uv_hit, shadow, normal
+
+    walked, done = start, 0
+    for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
+        walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
+                          shared=shared)
+        done = k
+        if k < cell_steps:
+            state = g.call(f"{STAGE_GROUP_NAME} Entry", {}, _entry_piece, shared) if k == 0 else walked
+            _, uv_hit, shadow, normal = finish(state, grouped=True)
+            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": state["go"]}
+            for output, _, _ in _stop_outputs(k, shadow_steps):
+                g.output(output, values[output])
+    hit, uv_hit, shadow, normal = finish(walked)
     g.output("UV", uv_hit)
     g.output("Height", hit)
     g.output("Depth", (ref - hit) * depth)
     g.output("Alpha", 1.0)
     g.output("Cell Steps", walked["stages"])
-    reads = pom._Reads(g, height, False, p, ref, uv0)
-    frame = (t, b_, n)
-    g.output("Shadow", pom._self_shadow(g, reads, frame, depth, None, uv_hit, hit, shadow_steps)
-             if shadow_steps else 1.0)
-    g.output("Normal", _exact_normal(g, walked, p, depth, cx, cy, frame))
+    g.output("Shadow", shadow)
+    g.output("Normal", normal)
     return tree
 
 
-def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None):
-    """The exact tracer group ``name`` for the brick ``values`` (reused when unchanged)."""
+def check_stops(stops, cell_steps):
+    """Refuse ``stops`` that are not rising whole numbers from 0 to below ``cell_steps``."""
+    stops = list(stops)
+    if not (all(isinstance(k, int) and not isinstance(k, bool) and 0 <= k < cell_steps for k in stops)
+            and stops == sorted(set(stops))):
+        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 0 to {cell_steps - 1} "
+                         "(below the cell steps)")
+
+
+def _stop_outputs(k, shadow_steps):
+    """The outputs after stage ``k`` of ``stops``: (name, socket type, description)."""
+    outputs = [(f"UV {k}", "NodeSocketVector", "traced UV"),
+               (f"Normal {k}", "NodeSocketVector", "world-space normal at the hit"),
+               (f"Go {k}", "NodeSocketFloat", "1 while the ray has not hit")]
+    if shadow_steps:
+        outputs.append((f"Shadow {k}", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"))
+    return outputs
+
+
+def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
+           stops=()):
+    """The exact tracer group ``name`` for the brick ``values`` (reused when unchanged);
+    ``stops`` as :func:`build`."""
     core.check_exact(values or {})
     if not (isinstance(cell_steps, int) and not isinstance(cell_steps, bool)
             and core.CELL_STEPS.min <= cell_steps <= core.CELL_STEPS.max):
@@ -178,7 +254,8 @@ def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_step
     pom_core.check_count("shadow_steps", shadow_steps, pom_core.MAX_SHADOW)
     from .brick import _values
 
-    options = dict(height=height.name, cell_steps=cell_steps, shadow_steps=shadow_steps, uv_map=uv_map, values=_values(values or {}))
+    options = dict(height=height.name, cell_steps=cell_steps, shadow_steps=shadow_steps, uv_map=uv_map,
+                   values=_values(values or {}), **({"stops": list(stops)} if stops else {}))
     return TECHNIQUE.ensure(options, lambda tree: build(tree, height, cell_steps=cell_steps, shadow_steps=shadow_steps,
-                                                         uv_map=uv_map, values=values),
+                                                         uv_map=uv_map, values=values, stops=stops),
                             name)
