@@ -21,7 +21,8 @@ from ..addon.core import pom as pom_core
 from ..addon.core.params import Param
 from .brick import ensure as brick_group
 from .graph import Graph, aov_output
-from .pom import cone_map_image, ensure as ensure_pom_group, remove_stale_cone_maps
+from .pom import (CYCLES_CLOSURES, PRINCIPLED_CLOSURES, cone_map_image, early_out_shader,
+                  early_out_stops as pom_early_out_stops, ensure as ensure_pom_group, remove_stale_cone_maps)
 from .tags import TAG
 
 DEPTH = replace(pom_core.UV_DEPTH, default=0.03, description="depth of height 0 below the brick tops")
@@ -78,7 +79,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     ``tracing``: ``"steps"`` (the linear search above) or ``"exact"`` (``node_groups/brick_trace.py``:
     the ray meets the brick planes exactly, ``cell_steps`` pieces at most, default
     :func:`exact_cell_steps`; Bevel 0, the procedural height only: no ``dspatch`` height,
-    ``height_source`` or ``bake_size``). ``early_out`` (exact tracing): Cycles renders a tree of
+    ``height_source`` or ``bake_size``). ``early_out`` (either tracer): Cycles renders a tree of
     Mix Shaders that stops after the stage where the ray hits (see :func:`_early_out`), EEVEE the
     one chain of all stages (each engine has its own Material Output); ``False``: one chain for
     both.
@@ -142,9 +143,10 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
                                     values=brick_values, stops=stops)
     else:
+        stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out else ()
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                                   refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,
-                                  normal_scheme=normal_scheme, uv_map=uv_map, search=search)
+                                  normal_scheme=normal_scheme, uv_map=uv_map, search=search, stops=stops)
 
     tree = material.node_tree
     tree.nodes.clear()
@@ -226,36 +228,33 @@ def exact_cell_steps(depth, brick_values):
     return min(bound, brick_trace.CELL_STEPS.max)
 
 
-CYCLES_CLOSURES = 64  # Cycles' closures per shader (it warns past them); a Principled BSDF counts
-PRINCIPLED_CLOSURES = 12  # (scene/graph.cpp, ShaderGraph::get_num_closures)
+def _branches(camera_rays_only):
+    """Principled BSDFs Cycles' early-out tree may hold: one fewer beside the Camera Rays Only BSDF."""
+    return CYCLES_CLOSURES // PRINCIPLED_CLOSURES - int(bool(camera_rays_only))
 
 
 def early_out_stops(steps, camera_rays_only=False):
     """The stages before the last after which Cycles' shader of the exact tracer can stop
     (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
-    for the last stage within Cycles' closure count (one fewer beside the Camera Rays Only BSDF)."""
-    branches = CYCLES_CLOSURES // PRINCIPLED_CLOSURES - int(bool(camera_rays_only))
-    return tuple(range(0, min(branches - 1, steps)))
+    for the last stage within Cycles' closure count."""
+    return tuple(range(0, min(_branches(camera_rays_only) - 1, steps)))
+
+
+def steps_early_out_stops(max_steps, camera_rays_only=False):
+    """The stops of the step tracer's early-out (``node_groups/pom.early_out_stops``)."""
+    return pom_early_out_stops(max_steps, _branches(camera_rays_only))
 
 
 def _early_out(g, trace, stops, shade, self_shadow, last):
-    """Cycles' shader of the exact tracer: after each stage k of ``stops`` a Mix Shader with
-    factor "Go k" chooses between the brick shaded at stage k's hit and the shader of the later
-    stages, the last of them ``last``, the brick shaded at the tracer's own hit (after every stage).
-
-    Cycles' SVM compiles the nodes that feed only one input of a Mix Shader behind a jump taken
-    when that input's weight is zero (scene/svm.cpp, SVMCompiler::generate_multi_closure), so a
-    shading point runs the stages up to the first stop after its hit, one shading of the brick,
-    and skips the rest."""
+    """Cycles' shader of either tracer built with ``stops`` (``pom.early_out_shader``): the brick
+    shaded at each stop's hit, ``last`` the brick shaded at the tracer's own hit (after every
+    stage); a shading point runs the stages up to the first stop after its hit and one shading
+    of the brick."""
     def shaded(k):
         return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
                      g.out(trace, f"Shadow {k}") if self_shadow else None)[0]
 
-    shader = last
-    for k in reversed(stops):
-        shader = g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, f"Go {k}"), 1: shaded(k), 2: shader}),
-                       "Shader")
-    return shader
+    return early_out_shader(g, trace, stops, shaded, last)
 
 
 def _variation_options(dspatch):

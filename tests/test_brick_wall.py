@@ -11,6 +11,7 @@ from bumpkit import render
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import pom
+from bumpkit.node_groups import pom as pom_groups
 from bumpkit.node_groups.brick import ensure as brick_group
 from bumpkit.node_groups.brick_wall import brick_wall_material
 from bumpkit.node_groups.graph import count_nodes
@@ -205,3 +206,32 @@ def test_self_shadow_darkens_the_side_away_from_a_low_light():
     brightness_lit, brightness_shaded = lit.mean(-1), shaded.mean(-1)
     assert np.all(brightness_shaded[dark] < 0.1 * brightness_lit[dark])
     assert np.array_equal(shaded[factor == 1.0], lit[factor == 1.0])
+
+
+def test_step_tracer_stops_early_in_cycles_and_renders_the_one_chain_image():
+    """The step tracer (a bevel: no exact tracing) gets Cycles' early-out tree too: one Mix
+    Shader per stop of ``pom.early_out_stops``, EEVEE's output the one chain, and the same pixels
+    as the one chain where rays hit before, between and after the stops (a deep wall at 70°)."""
+    options = dict(depth=0.08, tracing="steps", min_steps=4, max_steps=16, self_shadow=True, shadow_steps=3,
+                   bricks_x=6, bricks_y=12, mortar=0.2, bevel=0.1, tilt=0.5, height_variance=0.5, mortar_depth=0.9)
+    plane = render.uv_plane(2.0)
+    render.sun((0.3, -0.4, -1.0))
+    render.world_color((0.05, 0.05, 0.05))
+    render.camera_ortho(2.0, view_deg=70.0, azimuth_deg=30.0)
+    images = {}
+    for early_out in (True, False):
+        material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)
+        images[early_out] = render.render(resolution=(48, 48)).combined
+        outputs = {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+        if not early_out:
+            assert list(outputs) == ["ALL"]
+            continue
+        assert sorted(outputs) == ["CYCLES", "EEVEE"]
+        mix, facs = outputs["CYCLES"].inputs["Surface"].links[0].from_node, []
+        while mix.bl_idname == "ShaderNodeMixShader":
+            facs.append(mix.inputs[0].links[0].from_socket.name)
+            mix = mix.inputs[2].links[0].from_node
+        assert facs == [f"Go {k}" for k in pom_groups.early_out_stops(16)] == ["Go 4", "Go 6", "Go 8", "Go 10"]
+        assert mix == outputs["EEVEE"].inputs["Surface"].links[0].from_node
+    difference = np.abs(images[True] - images[False]).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())

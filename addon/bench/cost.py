@@ -10,6 +10,8 @@ runs in a process of its own, so its memory and EEVEE's shader compilation start
   after a warm-up, divided by that of a plain Principled BSDF on the same plane timed the same
   way right after it in the same process, so both see the same load of a shared machine
   (``seconds`` is the time itself);
+- ``cycles_cpu_ratio``: the same renders' CPU time (every thread of the process, user and
+  system), the steadier figure on a loaded machine, where other jobs stretch wall time;
 - ``eevee_compile_ratio``: EEVEE's first render at ``EEVEE_RESOLUTION`` px with Mesa's shader
   cache off, after the engine has rendered a different trivial material, over Principled's;
 - ``rebuild_seconds``: applying the case's options to a material built with other options
@@ -51,7 +53,8 @@ TRUTH_STEPS, TRUTH_REFINE = 256, 16  # the numpy tracer's limits
 IMAGE_TEXELS = 512  # the heightmap image of the image rows
 DICING_PX = 1.0
 
-BRICK_HEAVY = {"Max Steps": 64, "Min Steps": 16, "Shadow Steps": 12}
+# the step tracer at its most (the exact tracer, Auto's choice at Bevel 0, reads no step count)
+BRICK_HEAVY = {"Tracing": "STEPS", "Max Steps": 64, "Min Steps": 16, "Shadow Steps": 12}
 # the flake group has the same nodes at any setting: its heaviest is the one whose shading varies
 # most, a flake (a metallic mirror) in every cell, a quarter of the default size, steep tilts,
 # under the clear coat (the SPS paint's Samples are not a flakes option)
@@ -478,16 +481,21 @@ def cycles_worker(case, resolution, fidelity):
     scene.render.film_transparent = False
 
     def once(samples=SAMPLES):
-        start = time.perf_counter()
+        """(wall seconds, CPU seconds of every thread) of one render."""
+        start, start_cpu = time.perf_counter(), time.process_time()
         render.render(exact=False, resolution=resolution, samples=samples)
-        return time.perf_counter() - start
+        return time.perf_counter() - start, time.process_time() - start_cpu
+
+    def best_of_two():
+        first, second = once(), once()
+        return min(first[0], second[0]), min(first[1], second[1])
 
     once(1)  # warm-up (one sample is enough): kernels loaded, images and geometry prepared once
-    result["seconds"] = min(once(), once())
+    result["seconds"], result["cpu_seconds"] = best_of_two()
     result["peak_rss_mb"] = peak_rss_mb()
     with _plain_surface(plane):  # right after, so both see the same load on a shared machine
         once(1)
-        result["principled_seconds"] = min(once(), once())
+        result["principled_seconds"], result["principled_cpu_seconds"] = best_of_two()
     height_name = CASES[case].get("height")
     if fidelity and height_name:
         hit = hit_uv(material, resolution)
@@ -657,6 +665,7 @@ def rows(quick, cases=None):
         seconds = m.pop("seconds")
         peak = m["peak_rss_mb"]
         m["cycles_ratio"] = seconds / m.pop("principled_seconds")  # the Principled timed beside it
+        m["cycles_cpu_ratio"] = m.pop("cpu_seconds") / m.pop("principled_cpu_seconds")
         if "eevee_seconds" in m:
             m["eevee_compile_ratio"] = m["eevee_seconds"] / plain["eevee_seconds"]
         m["extra_rss_mb"] = peak - plain["peak_rss_mb"]
@@ -693,13 +702,14 @@ def readme_tables(report):
             continue
         error = (f'{_error(m["uv_error_texels_p95"])} / {_error(m["uv_error_texels_p99"])}'
                  if "uv_error_texels_p95" in m else "–")
-        cases.append([r["variant"], f'{m["cycles_ratio"]:.1f}×', f'{r["seconds"]:.2f}',
+        cases.append([r["variant"], f'{m["cycles_ratio"]:.1f}×',
+                      f'{m["cycles_cpu_ratio"]:.1f}×' if "cycles_cpu_ratio" in m else "–", f'{r["seconds"]:.2f}',
                       f'{m["eevee_compile_ratio"]:.1f}×' if "eevee_compile_ratio" in m else "–",
                       f'{m["rebuild_seconds"]:.2f}' if "rebuild_seconds" in m else "–",
                       f'{m["nodes"]} ({m["nodes_expanded"]})', f'{m["peak_rss_mb"]:.0f} (+{m["extra_rss_mb"]:.0f})',
                       error])
     return {
-        "cases": markdown_table(["case", "Cycles × Principled", "s", "EEVEE compile × Principled", "rebuild s",
+        "cases": markdown_table(["case", "Cycles × Principled", "Cycles CPU time × Principled", "s", "EEVEE compile × Principled", "rebuild s",
                                  "nodes (expanded)", "peak RSS MB (+ over Principled)",
                                  "UV error p95 / p99 (texels)"], cases),
         "bakes": markdown_table(["bake", "seconds (numpy)", "height error max / p99",
