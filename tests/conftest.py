@@ -30,9 +30,12 @@ preferences with the factory ones and resets fully when a test before changed th
 """
 
 import ast
+import contextlib
 import functools
 import importlib.util
+import io
 import os
+import subprocess
 import sys
 import tempfile
 import warnings
@@ -345,6 +348,21 @@ def fresh_file(request):
 def engine(request):
     """Run a node-group test in both engines (such a test is marked render)."""
     return request.param
+
+
+def bumpkit_cli(*args):
+    """``python -m bumpkit ARGS`` run in this process (no child's start-up), as a
+    CompletedProcess: the exit status (argparse's exits too), stdout and stderr."""
+    from bumpkit.addon import cli
+
+    argv = [str(arg) for arg in args]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(argv)
+        except SystemExit as exit_:  # --help and usage errors
+            status = exit_.code if isinstance(exit_.code, int) else 1
+    return subprocess.CompletedProcess(["bumpkit", *argv], status, out.getvalue(), err.getvalue())
 
 
 @contextmanager

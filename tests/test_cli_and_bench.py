@@ -9,28 +9,31 @@ from pathlib import Path
 import pytest
 
 from bumpkit.addon import bench, cli
+from conftest import bumpkit_cli
 
 pytestmark = pytest.mark.numpy  # no Blender file: see conftest
 
 
 def run_cli(*args, timeout=300):
+    """``python -m bumpkit ARGS`` in a child process: the entry point itself (bumpkit_cli runs
+    the same parser in this process, for the tests of what the commands say)."""
     return subprocess.run([sys.executable, "-m", "bumpkit", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_help_lists_the_subcommands():
-    run = run_cli("--help")
+    run = run_cli("--help")  # a child process: `python -m bumpkit` runs
     assert run.returncode == 0
     for command in ("render", "bench"):
         assert command in run.stdout
 
 
 def test_bad_input_is_one_line_naming_the_parameter(tmp_path):
-    run = run_cli("render", "scene.py", "--out", str(tmp_path / "x.exr"), "--resolution", "0x10")
+    run = bumpkit_cli("render", "scene.py", "--out", str(tmp_path / "x.exr"), "--resolution", "0x10")
     assert run.returncode == 2 and "--resolution" in run.stderr and "'0x10'" in run.stderr
-    run = run_cli("render", "a.py", "b.py", "--out", str(tmp_path / "x.exr"))
+    run = bumpkit_cli("render", "a.py", "b.py", "--out", str(tmp_path / "x.exr"))
     assert run.returncode == 2
     assert run.stderr.strip() == f"bumpkit render: error: --out={str(tmp_path / 'x.exr')!r}: one output file for 2 scenes; use --out-dir"
-    run = run_cli("render", "a.py", "--out", str(tmp_path / "x.tif"))
+    run = bumpkit_cli("render", "a.py", "--out", str(tmp_path / "x.tif"))
     assert run.returncode == 2 and ".exr or .png" in run.stderr
 
 
@@ -70,29 +73,47 @@ def test_bench_rows_refuse_bad_values():
         bench.load("nope")
 
 
-def loaded_modules(*args, timeout=300):
-    """(exit status, stderr without the import log, the modules imported) of ``python -X importtime -m bumpkit ARGS``."""
-    run = subprocess.run([sys.executable, "-X", "importtime", "-m", "bumpkit", *map(str, args)],
+# The commands one after another in one child process, with the modules loaded after each.
+COMMANDS_IN_A_CHILD = """
+import json, sys
+from bumpkit.addon import cli
+report = []
+for argv in json.loads(sys.argv[1]):
+    try:
+        status = cli.main(argv)
+    except SystemExit as exit_:  # --help
+        status = exit_.code
+    report.append([status, sorted(sys.modules)])
+print("BUMPKIT-MODULES " + json.dumps(report))
+if "bpy" in sys.modules:
+    from bumpkit.addon.compat import exit_bpy_module
+    exit_bpy_module(0)
+"""
+
+
+def loaded_modules(*commands, timeout=300):
+    """[(exit status, the set of modules loaded by then)] after each of ``commands`` (argument
+    lists), run in that order in one fresh process; and its stderr."""
+    run = subprocess.run([sys.executable, "-c", COMMANDS_IN_A_CHILD, json.dumps([list(map(str, c)) for c in commands])],
                          capture_output=True, text=True, timeout=timeout)
-    log = [line for line in run.stderr.splitlines() if line.startswith("import time:")]
-    modules = {line.rsplit("|", 1)[-1].strip() for line in log}
-    rest = "\n".join(line for line in run.stderr.splitlines() if not line.startswith("import time:"))
-    return run.returncode, rest, modules
+    lines = [line for line in run.stdout.splitlines() if line.startswith("BUMPKIT-MODULES ")]
+    assert run.returncode == 0 and lines, run.stdout[-2000:] + run.stderr[-2000:]
+    return [(status, set(modules)) for status, modules in json.loads(lines[-1].split(" ", 1)[1])], run.stderr
 
 
-@pytest.mark.slow  # a child process per command
+@pytest.mark.slow  # a child process that loads bpy at the end
 def test_help_and_numpy_bakes_do_not_load_blender(tmp_path):
     """bpy costs seconds and hundreds of MB: only the commands that need Blender load it."""
-    status, _, modules = loaded_modules("--help")
-    assert status == 0 and "bpy" not in modules
-    status, stderr, modules = loaded_modules("bake-patchmap", "--size", 9, "--normals", tmp_path / "n.exr",
-                                             "--out", tmp_path / "p.exr")
-    assert status == 0, stderr
-    assert "bpy" not in modules and "OpenEXR" in modules
-    status, stderr, modules = loaded_modules("bake-normals", tmp_path / "p.exr", "--out", tmp_path / "normals.exr")
-    assert status == 0 and "bpy" not in modules, stderr
-    status, stderr, modules = loaded_modules("build-assets", "--out", tmp_path / "assets")  # this one needs it
-    assert status == 0 and "bpy" in modules, stderr
+    (help_, patchmap, normals, assets), stderr = loaded_modules(
+        ["--help"],
+        ["bake-patchmap", "--size", 9, "--normals", tmp_path / "n.exr", "--out", tmp_path / "p.exr"],
+        ["bake-normals", tmp_path / "p.exr", "--out", tmp_path / "normals.exr"],
+        ["build-assets", "--out", tmp_path / "assets"])  # this one needs it
+    assert help_[0] == 0 and "bpy" not in help_[1]
+    assert patchmap[0] == 0, stderr
+    assert "bpy" not in patchmap[1] and "OpenEXR" in patchmap[1]
+    assert normals[0] == 0 and "bpy" not in normals[1], stderr
+    assert assets[0] == 0 and "bpy" in assets[1], stderr
 
 
 def one_line_error(run):
@@ -102,14 +123,14 @@ def one_line_error(run):
 
 
 def test_option_values_with_a_leading_minus_and_a_missing_blender_are_one_line(tmp_path):
-    run = run_cli("bake-patchmap", "--count", "-1x2", "--out", str(tmp_path / "x.exr"))
+    run = bumpkit_cli("bake-patchmap", "--count", "-1x2", "--out", str(tmp_path / "x.exr"))
     assert run.returncode == 2
     assert one_line_error(run).startswith("bumpkit bake-patchmap: error: --count='-1x2': columns and rows")
-    run = run_cli("bake-patchmap", "--size", "9", "--count")  # an argparse error is one line as well
+    run = bumpkit_cli("bake-patchmap", "--size", "9", "--count")  # an argparse error is one line as well
     assert run.returncode == 2 and "--count: expected one argument" in one_line_error(run)
     scene = tmp_path / "scene.py"
     scene.write_text("pass\n")
-    run = run_cli("render", str(scene), "--out", str(tmp_path / "x.exr"), "--blender", "/nonexistent/blender")
+    run = bumpkit_cli("render", str(scene), "--out", str(tmp_path / "x.exr"), "--blender", "/nonexistent/blender")
     assert run.returncode == 2
     assert one_line_error(run) == ("bumpkit render: error: --blender='/nonexistent/blender': no such file or "
                                    "command; give the path of a Blender binary")
@@ -155,7 +176,7 @@ def test_an_unwritable_folder_is_one_line_naming_it(tmp_path, command):
     (tmp_path / "a file").write_text("not a folder")
     for out, cause in ((Path("/sys/bumpkit.exr"), ("Permission denied", "Operation not permitted")),
                        (tmp_path / "a file" / "x.exr", ("is a file, not a folder",))):
-        run = run_cli(*commands_writing(out, height, scene)[command])
+        run = bumpkit_cli(*commands_writing(out, height, scene)[command])
         line = one_line_error(run)
         assert str(out.parent) in line and any(c in line for c in cause), line
         assert run.returncode == (1 if command == "render" else 2)  # the bakes refuse it before any work
