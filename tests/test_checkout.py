@@ -21,7 +21,9 @@ def test_the_suite_runs_from_a_folder_named_bumpkit_main(tmp_path):
         shutil.copy2(ROOT / name, checkout / name)
     shutil.copytree(ROOT / "tests", checkout / "tests",
                     ignore=shutil.ignore_patterns("__pycache__", ".pytest_cache", "failures"))
-    run = subprocess.run([sys.executable, "-m", "pytest", "tests/test_docs.py", "-q", "-p", "no:cacheprovider"],
+    # a short file that uses Blender (the reset to an empty file runs there too), without its renders
+    run = subprocess.run([sys.executable, "-m", "pytest", "tests/test_graph.py", "-m", "not render", "-q",
+                          "-p", "no:cacheprovider"],
                          cwd=checkout, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert "passed" in run.stdout
