@@ -187,8 +187,10 @@ def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path
 def test_a_task_over_its_time_limit_fails_with_one_line_and_leaves_no_file(tmp_path):
     out = tmp_path / "big.exr"
     result = subprocess.run(
+        # a child process: the time limit ends it; the whole bake takes seconds (4097² texels), and
+        # a bigger one would spend its time allocating memory
         [sys.executable, "-m", "bumpkit", "farm", "exec", "--timeout", "0.2", "--", "bake-patchmap",
-         "--size", "2049", "--count", "4x4", "--out", str(out)], capture_output=True, text=True)
+         "--size", "1025", "--count", "4x4", "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 124
     assert result.stderr.strip().splitlines()[-1] == "bumpkit bake-patchmap: error: timed out after 0.2 s"
     assert list(tmp_path.iterdir()) == []
