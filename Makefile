@@ -76,8 +76,15 @@ wheels: setup
 	    --python-version $$py --platform $$platform -d wheels openexr==$(OPENEXR_VERSION) || exit 1; \
 	done; done
 
-# Written by the oldest supported Blender, so that every supported version reads the file.
-assets:
+# Written by the oldest supported Blender, so that every supported version reads the file;
+# built again when a source it is made from (a builder, an OSL shader, the manifest, the Blender
+# version here) is newer.
+ASSET_LIBRARY := node_groups/assets/bumpkit_node_groups.blend
+ASSET_SOURCES := $(shell find addon node_groups osl -name '*.py' -o -name '*.osl') blender_manifest.toml Makefile
+
+assets: $(ASSET_LIBRARY)
+
+$(ASSET_LIBRARY): $(ASSET_SOURCES)
 	$(MAKE) --no-print-directory setup BLENDER=4.2
 	.venv-4.2/bin/python -m bumpkit build-assets
 
