@@ -98,7 +98,7 @@ def keyword_values(values):
 
 
 def _rot(x, k):
-    return ((x << np.uint32(k)) | (x >> np.uint32(32 - k))).astype(np.uint32)
+    return ((x << np.uint32(k)) | (x >> np.uint32(32 - k))).astype(np.uint32, copy=False)
 
 
 def _mix(a, b, c):

@@ -407,13 +407,12 @@ def bilinear_sampler(image, *, wrap=True):
         x0, y0 = np.floor(x), np.floor(y)
         tx, ty = (x - x0).astype(F), (y - y0).astype(F)
 
-        def texel(ix, iy):
-            ix = np.mod(ix, cols) if wrap else np.clip(ix, 0, cols - 1)
-            iy = np.mod(iy, rows) if wrap else np.clip(iy, 0, rows - 1)
-            return img[iy.astype(np.int64), ix.astype(np.int64)]
+        def index(i, size):  # each column (row) index once, for the two texels beside it
+            return (np.mod(i, size) if wrap else np.clip(i, 0, size - 1)).astype(np.int64)
 
-        top = texel(x0, y0) * (1 - tx) + texel(x0 + 1, y0) * tx
-        bottom = texel(x0, y0 + 1) * (1 - tx) + texel(x0 + 1, y0 + 1) * tx
+        left, right, up, down = index(x0, cols), index(x0 + 1, cols), index(y0, rows), index(y0 + 1, rows)
+        top = img[up, left] * (1 - tx) + img[up, right] * tx
+        bottom = img[down, left] * (1 - tx) + img[down, right] * tx
         return (top * (1 - ty) + bottom * ty).astype(F)
 
     return sample
