@@ -16,7 +16,7 @@ from bumpkit import render
 from bumpkit.addon.bench.render_exact import _uv_plane_scene, u2_error
 from bumpkit.addon.compat import new_material
 from bumpkit.addon.exr import read_render_passes
-from conftest import ROOT
+from conftest import ROOT, bumpkit_cli
 from imagetest import assert_image_close, nonfinite_pixels
 
 
@@ -160,8 +160,7 @@ def test_batch_turns_failures_into_one_line_errors(tmp_path):
 
 def test_cli_reports_failed_scene_and_exit_status(tmp_path):
     raises = _scene_script(tmp_path, "oops.py", 'raise RuntimeError("broken scene")')
-    run = subprocess.run([sys.executable, "-m", "bumpkit", "render", str(raises), "--out", str(tmp_path / "o.exr")],
-                         capture_output=True, text=True, timeout=300)
+    run = bumpkit_cli("render", raises, "--out", tmp_path / "o.exr")  # the scene runs in a child process
     assert run.returncode == 1
     assert "error: oops.py: RuntimeError: broken scene" in run.stderr
 
