@@ -3,8 +3,6 @@
 (openjd-cli), a failing task that fails alone and completes on a rerun, a split patchmap bake
 equal to the single-process bake (bands of patch rows and cells of one patch), the time limit of a task, and refused input."""
 
-import contextlib
-import io
 import subprocess
 import sys
 import textwrap
@@ -13,12 +11,11 @@ import numpy as np
 import pytest
 import yaml
 
-from bumpkit.addon import cli
 from bumpkit.addon.core import diamond_square as ds
 from bumpkit.addon.core import normals
 from bumpkit.addon.core import patchmap as pm
 from bumpkit.addon.exr import read_exr, read_render_passes
-from conftest import ROOT
+from conftest import ROOT, bumpkit_cli
 
 pytest.importorskip("openjd.cli", reason="openjd-cli runs the bundles (make setup installs it)")
 
@@ -27,10 +24,8 @@ COLOURS = {"red": (1.0, 0.0, 0.0), "green": (0.0, 1.0, 0.0), "blue": (0.0, 0.0, 
 
 def farm(*args):
     """Run ``bumpkit farm ARGS`` in this process; (status, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = cli.main(["farm", *map(str, args)])
-    return status, out.getvalue(), err.getvalue()
+    run = bumpkit_cli("farm", *args)
+    return run.returncode, run.stdout, run.stderr
 
 
 def flat_scene(folder, name, colour=None, fails=None):
@@ -165,10 +160,8 @@ def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path
     assert f"Bake ({parts} tasks), Merge (1 tasks)" in stdout
     single = tmp_path / "single"
     single.mkdir()
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        assert cli.main(["bake-patchmap", *map(str, options), "--out", str(single / "map.exr"),
-                         "--normals", str(single / "map_n.exr")]) == 0
+    single_bake = bumpkit_cli("bake-patchmap", *options, "--out", single / "map.exr", "--normals", single / "map_n.exr")
+    assert single_bake.returncode == 0, single_bake.stderr
     for name in ("map.exr", "map_5.exr", "map_9.exr", "map_n.exr"):
         merged, _ = read_exr(bundle / "output" / name)
         alone, _ = read_exr(single / name)
