@@ -168,8 +168,8 @@ def _build_pattern(material, values, backend, light):
     from .. import patterns_osl
 
     pattern = pattern_core.load(values["Pattern"])
-    if "Repeat" in values:  # raytraced patterns: cells per UV unit, times the preset's
-        pattern = {**pattern, "tiles": [tiles * values["Repeat"] for tiles in pattern["tiles"]]}
+    if PATTERN_TILING.name in values:  # raytraced patterns: cells per UV unit, times the preset's
+        pattern = {**pattern, "tiles": [tiles * values[PATTERN_TILING.name] for tiles in pattern["tiles"]]}
     shadows = bool(values.get("Shadows", False))
     name = f"BumpPattern {pattern['name']} ({material.name})"  # per material: each keeps its own options
     tree = material.node_tree
@@ -215,7 +215,7 @@ SHADOWS = Param("Shadows", False, 0, 1, description="darken where the relief its
 # The presets at the scale of the objects of a new file (the node groups and the benches keep
 # the preset's cells): a 2 m cube face spans 0.25 UV, so the rivets' 4 cells per UV unit, times
 # 4, put 4 × 4 rivets of about 30 cm on each face (a cell of 39 × 20 cm on a UV sphere of radius 1 m).
-PATTERN_REPEAT = Param("Repeat", 4.0, 0.25, 100.0, unit="× the preset's cells",
+PATTERN_TILING = Param("Tiling", 4.0, 0.25, 100.0, unit="× the preset's cells",
                        description="how many times denser than the preset the cells repeat over the UV map")
 
 PATTERN_2D = Generator(
@@ -227,7 +227,7 @@ PATTERN_2D = Generator(
 RAYTRACED_PATTERN = Generator(
     key="raytraced_pattern", label="Raytraced pattern", icon="TEXTURE",
     description="Bodies (spheres, cylinders, cones, boxes, tori) ray-traced per pixel below the surface",
-    options=(_preset_choice("raytraced", "rivets"), PATTERN_REPEAT, SHADOWS), build=_build_pattern,
+    options=(_preset_choice("raytraced", "rivets"), PATTERN_TILING, SHADOWS), build=_build_pattern,
     validate=_validate_pattern,
     backends=("nodes", "osl"),
     uses_light=True)

@@ -23,7 +23,7 @@ def build(scene):
     stage.scale_uv(panel, 3.0 / 1.6 * 1.5, 1.5)  # square cells, 1.5 tiles up the panel
     panel.rotation_euler = (math.radians(80.0), 0.0, 0.0)
     sun = render.sun((0.45, 0.7, -0.55), strength=4.0, angle_deg=1.0)
-    generators.apply([panel], "raytraced_pattern", {"Pattern": "rivets", "Repeat": 1.0, "Shadows": True}, light=sun)
+    generators.apply([panel], "raytraced_pattern", {"Pattern": "rivets", "Tiling": 1.0, "Shadows": True}, light=sun)
     stage.ground()
     render.camera_perspective(view_deg=75.0, azimuth_deg=-110.0, distance=4.8, fov_deg=50.0, target=(0.1, 0, 0.8))
     stage.finish(scene, "city", strength=1.0)
