@@ -524,6 +524,9 @@ def test_closures_and_optional_nodes_are_built_only_when_asked():
         assert closures(group) == (samples, samples)
         assert counts.get("ShaderNodeEmission", 0) == 0 and counts.get("ShaderNodeTexEnvironment", 0) == 0
         assert counts["ShaderNodeGroup"] == 9 * math.ceil(samples / 9) + 2 * samples  # hashes + normals
+        # hashes and normals sit in one patch group per copy: every edit of a tree costs in
+        # proportion to its size, so the group's own tree stays small and N = 24 builds fast
+        assert [n.bl_idname for n in group.nodes].count("ShaderNodeGroup") == math.ceil(samples / 9)
     plain = sps.ensure(samples=9, diffuse="plain", name="plain")
     assert closures(plain) == (1, 9)
     dots = lambda group: sum(n.bl_idname == "ShaderNodeVectorMath" and n.operation == "DOT_PRODUCT"

@@ -12,7 +12,8 @@ from .options import PARAMS, check_options, used_params
 from .subgroups import hash_group, normal_group
 
 GROUP_NAME = "Bumpkit SPS"
-TECHNIQUE = Technique("sps", GROUP_NAME, version=2, parameters=tuple(PARAMS.values()))
+PATCH_GROUP = "Bumpkit SPS Patch"  # one per patch shape, from Graph.call (its name ends in a digest)
+TECHNIQUE = Technique("sps", GROUP_NAME, version=3, parameters=tuple(PARAMS.values()))
 
 
 def _interface(tree, opts):
@@ -125,36 +126,72 @@ class _Builder:
         return c, s, (u * c0 + v * s0) * rep, across
 
     # hash and patch (core.hash_cell, core.height_patch) --------------------------------------
-    def hash_node(self, seed_x, seed_y, multiplier, salt, copy=0, half=0.5):
-        """One ``Bumpkit SPS Hash`` group node: (raw hash r, biased height r·half + 0.5)."""
+    def hash_node(self, seed_x, seed_y, multiplier, salt, copy=0, half=0.5, g=None):
+        """One ``Bumpkit SPS Hash`` group node in ``g`` (default: the group's graph): (raw hash r,
+        biased height r·half + 0.5). ``salt`` is the Salt of copy 0, else the copy's Key
+        (core.copy_key): a number or a socket."""
+        g = g or self.g
         group = hash_group(bool(copy))
-        inputs = {"Seed X": seed_x, "Seed Y": seed_y, "Multiplier": float(multiplier), "Half": half}
-        if copy:
-            inputs["Key"] = float(core.copy_key(copy, salt))
-        else:
-            inputs["Salt"] = float(salt)
-        node = self.g.node("ShaderNodeGroup", inputs, node_tree=group)
-        return self.g.out(node, "Value"), self.g.out(node, "Height")
+        inputs = {"Seed X": seed_x, "Seed Y": seed_y, "Multiplier": float(multiplier), "Half": half,
+                  "Key" if copy else "Salt": salt}
+        node = g.node("ShaderNodeGroup", inputs, node_tree=group)
+        return g.out(node, "Value"), g.out(node, "Height")
 
-    def height_patch(self, seed_x, seed_y, salt, copy):
-        """Listing 8: h[j][i] = rnd(seed · c_ij)·(±0.5) + 0.5, row 1 negative."""
-        h = [[None] * 3 for _ in range(3)]
+    @staticmethod
+    def cell_keys(salt, copy):
+        """The hash constant of each patch cell (i, j): its salt for copy 0, else core.copy_key."""
+        keys = {}
         for j in range(3):
             for i in range(3):
                 salt_ij = (j * 3 + i + salt) % core.HASH_PRIME
-                h[j][i] = self.hash_node(seed_x, seed_y, core.multiplier(i, j), salt_ij, copy,
-                                         -0.5 if j == 1 else 0.5)[1]
-        return h
+                keys[i, j] = float(core.copy_key(copy, salt_ij)) if copy else float(salt_ij)
+        return keys
+
+    def height_patch(self, g, seed_x, seed_y, keys, copy):
+        """Listing 8: h[j][i] = rnd(seed · c_ij)·(±0.5) + 0.5, row 1 negative."""
+        return [[self.hash_node(seed_x, seed_y, core.multiplier(i, j), keys(i, j), copy, -0.5 if j == 1 else 0.5,
+                                g=g)[1] for i in range(3)] for j in range(3)]
 
     # normals (core.four_neighbour_normal, rotate_z, blend_normals, to_world) -----------------
-    def sample_normal(self, h, i, j, strength, c, s, blend, frame):
+    @staticmethod
+    def sample_normal(g, h, i, j, strength, c, s, blend, frame):
         """One ``Bumpkit SPS Normal`` group node: the world normal of patch point (i, j)."""
-        t, b, n, _ = frame
+        t, b, n = frame
         inputs = {"Height": h[j][i], "Right": h[j][(i + 1) % 3], "Left": h[j][(i - 1) % 3],
                   "Up": h[(j + 1) % 3][i], "Down": h[(j - 1) % 3][i], "Strength": strength,
                   "Cos": c, "Sin": s, "Blend": blend, "Tangent": t, "Bitangent": b, "Normal": n}
-        node = self.g.node("ShaderNodeGroup", inputs, node_tree=normal_group())
-        return self.g.out(node, "Normal")
+        node = g.node("ShaderNodeGroup", inputs, node_tree=normal_group())
+        return g.out(node, "Normal")
+
+    def patch_normals(self, copy, cells, inputs):
+        """The specular (and diffuse) normals of the ``cells`` (i, j) of patch copy ``copy``, in
+        that order: one ``Bumpkit SPS Patch`` group per patch shape, called once per copy with
+        the copy's hash keys, because every edit of a node tree costs in proportion to its size
+        and one flat tree of N = 24 samples builds slowly."""
+        separate = self.opts["diffuse"] == "separate"
+        keys = {f"Key {i}{j}": key for (i, j), key in self.cell_keys(0.0, copy).items()}
+        if separate:
+            keys.update({f"Diffuse Key {i}{j}": key for (i, j), key in self.cell_keys(core.DIFFUSE_SALT, copy).items()})
+
+        def body(g, values):
+            frame = (values["Tangent"], values["Bitangent"], values["Normal"])
+            shading = values["Cos"], values["Sin"], values["Blend"], frame
+            h = self.height_patch(g, values["Seed X"], values["Seed Y"], lambda i, j: values[f"Key {i}{j}"], copy)
+            hd = self.height_patch(g, values["Seed X"], values["Seed Y"],
+                                   lambda i, j: values[f"Diffuse Key {i}{j}"], copy) if separate else h
+            normals = {}
+            for k, (i, j) in enumerate(cells):
+                normals[f"Normal {k}"] = self.sample_normal(g, h, i, j, values["Strength"], *shading)
+                if "Diffuse Strength" in values:
+                    normals[f"Diffuse Normal {k}"] = self.sample_normal(g, hd, i, j, values["Diffuse Strength"],
+                                                                        *shading)
+            return normals
+
+        options = {"copy": bool(copy), "cells": [list(cell) for cell in cells], "diffuse": self.opts["diffuse"]}
+        out = self.g.call(PATCH_GROUP, options, body, {**inputs, **keys})
+        spec = [out[f"Normal {k}"] for k in range(len(cells))]
+        diff = [out[f"Diffuse Normal {k}"] for k in range(len(cells))] if "Diffuse Strength" in inputs else None
+        return spec, diff
 
     # steering (core.sine_mask) -------------------------------------------------------------
     def blend(self, uv, valid):
@@ -275,16 +312,16 @@ class _Builder:
         strength = g.clamp(g.input("Strength"), 0.0, PARAMS["Strength"].max)
         diffuse_strength = strength * g.input("Diffuse Ratio") if opts["diffuse"] != "plain" else None
         spec, diff = [], [] if opts["diffuse"] != "plain" else None
+        inputs = {"Seed X": seed_x, "Seed Y": seed_y, "Strength": strength, "Cos": c, "Sin": s, "Blend": blend,
+                  "Tangent": frame[0], "Bitangent": frame[1], "Normal": frame[2]}
+        if diff is not None:
+            inputs["Diffuse Strength"] = diffuse_strength
         entries = core.sample_entries(opts["samples"])
         for copy in sorted({p for p, _, _ in entries}):
-            h = self.height_patch(seed_x, seed_y, 0.0, copy)
-            hd = self.height_patch(seed_x, seed_y, core.DIFFUSE_SALT, copy) if opts["diffuse"] == "separate" else h
-            for p, i, j in entries:
-                if p != copy:
-                    continue
-                spec.append(self.sample_normal(h, i, j, strength, c, s, blend, frame))
-                if diff is not None:
-                    diff.append(self.sample_normal(hd, i, j, diffuse_strength, c, s, blend, frame))
+            copy_spec, copy_diff = self.patch_normals(copy, [(i, j) for p, i, j in entries if p == copy], inputs)
+            spec += copy_spec
+            if diff is not None:
+                diff += copy_diff
         average = g.normalize(fold(spec))
         shader = self.pbr(spec, diff, frame) if opts["mode"] == "pbr" else self.classic(spec, diff, frame, average)
         g.output("Shader", shader)
@@ -306,7 +343,16 @@ def ensure(options=None, *, name=None, **overrides):
     """The SPS node group ``name`` (default "Bumpkit SPS") for ``options`` (reused when
     unchanged, rebuilt in place otherwise)."""
     opts = check_options(options, **overrides)
-    return TECHNIQUE.ensure(opts, lambda tree: build(tree, opts), name)
+    group = TECHNIQUE.ensure(opts, lambda tree: build(tree, opts), name)
+    _remove_unused_patches()
+    return group
+
+
+def _remove_unused_patches():
+    """Drop the patch groups no SPS group uses any more, so changing N leaves no copies behind."""
+    for group in [g for g in bpy.data.node_groups if g.name.startswith(PATCH_GROUP + " ") and g.users == 0
+                  and g.library is None]:
+        bpy.data.node_groups.remove(group)
 
 
 node = group_node  # a Group node of an SPS group with its inputs (name → value) set
