@@ -18,7 +18,8 @@ turns, RADIAL ones are circles at Angle 0, spirals otherwise (with a seam on the
 centre towards −U) and rays at 90°.
 The numbers are those of :mod:`bumpkit.addon.core.sps` (same float32 operations, same order).
 Only the nodes the options need are built (the hash and the per-sample normal are two small
-shared sub-groups, so large N stays quick to build). A mesh without UVs is refused by
+shared sub-groups, and the hashes and normals of each patch copy one patch group, so large N
+stays quick to build). A mesh without UVs is refused by
 :func:`apply_material` with a message naming the object. Used anyway, the group still shades:
 the UV is then 0 (one constant patch), and where the Tangent node yields no tangent
 (length < 0.5) the anisotropy blend is 0, i.e. the plain shading normal; never black.
