@@ -51,6 +51,18 @@ def osl_texture_flip_v():
     return bpy.app.version < (5, 0, 0)
 
 
+def cycles_early_out():
+    """Whether materials get Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
+    of a tracer) beside EEVEE's one chain.
+
+    Measured: 5.3 compiles every tree Bumpkit builds; 4.2 runs out of SVM stack space ("shader
+    too big") on the larger ones (the brick wall's step tracer, the cone search), and a shader
+    over the stack renders wrong. Between them untested, so they get the one chain: slower, the
+    same image.
+    """
+    return bpy.app.version >= (5, 3, 0)
+
+
 def blend_relative_path_options():
     """Options of a FILE_PATH operator property that accepts "//" paths: newer versions
     (5.3 checked) warn without ``PATH_SUPPORTS_BLEND_RELATIVE``, which 4.2 does not know."""

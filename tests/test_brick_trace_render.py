@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bumpkit import render
+from bumpkit.addon import compat
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import brick_trace
@@ -74,7 +75,10 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
     stage = chain("One More", cell_steps=exact_cell_steps(0.03, {}) + 1) - exact
     branches = len(early_out_stops(exact_cell_steps(0.03, {}))) + 1
-    assert 0 < early_out - exact < branches * stage, (exact, early_out, stage)
+    if compat.cycles_early_out():
+        assert 0 < early_out - exact < branches * stage, (exact, early_out, stage)
+    else:  # this Blender gets the one chain
+        assert early_out == exact
     for options, message in (({"bevel": 0.01}, "tracing='exact': bevel=0.01: the exact tracer allows only 0"),
                              ({"bake_size": 512}, "tracing='exact': it traces the procedural brick only"),
                              ({"tracing": "cones"}, "tracing='cones': allowed are 'steps', 'exact'"),
@@ -183,6 +187,10 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     render.sun((0.3, -0.4, -1.0))
     render.world_color((0.05, 0.05, 0.05))
     render.camera_ortho(2.0, view_deg=view_deg, azimuth_deg=30.0)
+    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
+        material = brick_wall_material("Wall", obj=plane, early_out=True, **options)
+        assert [n.target for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"] == ["ALL"]
+        return
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bumpkit import render
+from bumpkit.addon import compat
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import pom
@@ -218,6 +219,10 @@ def test_step_tracer_stops_early_in_cycles_and_renders_the_one_chain_image():
     render.sun((0.3, -0.4, -1.0))
     render.world_color((0.05, 0.05, 0.05))
     render.camera_ortho(2.0, view_deg=70.0, azimuth_deg=30.0)
+    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
+        material = brick_wall_material("Wall", obj=plane, early_out=True, **options)
+        assert [n.target for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"] == ["ALL"]
+        return
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bumpkit import render
+from bumpkit.addon import compat
 from bumpkit.addon import generators as gen
 from bumpkit.node_groups import pom
 
@@ -53,6 +54,9 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
     values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
     material, problems = gen.apply([plane], "parallax", values, backend="NODES", light=light)
     assert problems == []
+    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
+        assert list(_outputs(material)) == ["ALL"]
+        return
     stops = pom.early_out_stops(16)
     assert stops == (4, 6, 8, 10)
     factors, last = _branch_factors(material)
@@ -84,6 +88,9 @@ def test_roughened_has_the_branches(addon):
     plane = render.uv_plane(size=2.0)
     material, problems = gen.apply([plane], "roughened", {"Max Steps": 8, "Patch Size": "9"}, backend="NODES")
     assert problems == []
+    if not compat.cycles_early_out():
+        assert list(_outputs(material)) == ["ALL"]
+        return
     assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
 
 
