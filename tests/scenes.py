@@ -25,3 +25,29 @@ def plane_grid(names, *, columns=None, size=1.0, spacing=None, material=None, **
         planes.append(plane)
     render.camera_ortho(scale=spacing * columns, **camera)
     return planes
+
+
+def sunlit_wall(view_deg, azimuth_deg=30.0):
+    """A 2 m UV plane under a sun in a near-black world, seen by an orthographic camera
+    ``view_deg`` from its normal: the brick walls' early-out scenes. Returns the plane."""
+    plane = render.uv_plane(2.0)
+    render.sun((0.3, -0.4, -1.0))
+    render.world_color((0.05, 0.05, 0.05))
+    render.camera_ortho(2.0, view_deg=view_deg, azimuth_deg=azimuth_deg)
+    return plane
+
+
+def material_outputs(material):
+    """{target: Material Output node} of ``material``: "ALL", or "CYCLES" and "EEVEE"."""
+    return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+
+
+def builds_one_chain_only(build):
+    """Where this Blender gets no early-out tree (``compat.cycles_early_out``): True, after
+    checking that ``build()``'s material has the one Material Output of the one chain."""
+    from bumpkit.addon import compat
+
+    if compat.cycles_early_out():
+        return False
+    assert list(material_outputs(build())) == ["ALL"]
+    return True

@@ -14,6 +14,7 @@ from bumpkit.addon.core import brick_trace
 from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
+from scenes import builds_one_chain_only, material_outputs, sunlit_wall
 
 VALUES = dict(bricks_x=4, bricks_y=8, mortar=0.125, bevel=0.0, tilt=0.3, height_variance=0.2, seed=4)
 DEPTH = 0.05
@@ -183,13 +184,8 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     options = dict(depth=DEPTH, tracing="exact", cell_steps=steps, self_shadow=True, shadow_steps=3, **deep)
     stops = early_out_stops(steps)
     assert stops == (0, 1, 2, 3) and early_out_stops(steps, camera_rays_only=True) == (0, 1, 2)
-    plane = render.uv_plane(2.0)
-    render.sun((0.3, -0.4, -1.0))
-    render.world_color((0.05, 0.05, 0.05))
-    render.camera_ortho(2.0, view_deg=view_deg, azimuth_deg=30.0)
-    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
-        material = brick_wall_material("Wall", obj=plane, early_out=True, **options)
-        assert [n.target for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"] == ["ALL"]
+    plane = sunlit_wall(view_deg)
+    if builds_one_chain_only(lambda: brick_wall_material("Wall", obj=plane, **options)):
         return
     images = {}
     for early_out in (True, False):
@@ -199,7 +195,7 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
             render.aov_output(material.node_tree, uv.outputs["UV"], "uv")
         result = render.render(resolution=(48, 48), aovs={"uv": "COLOR"} if early_out else None)
         images[early_out] = result.combined
-        outputs = {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+        outputs = material_outputs(material)
         if not early_out:
             assert list(outputs) == ["ALL"]
             continue

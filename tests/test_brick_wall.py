@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from bumpkit import render
-from bumpkit.addon import compat
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import pom
@@ -17,6 +16,7 @@ from bumpkit.node_groups.brick import ensure as brick_group
 from bumpkit.node_groups.brick_wall import brick_wall_material
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
+from scenes import builds_one_chain_only, material_outputs, sunlit_wall
 
 VALUES = dict(bricks_x=4, bricks_y=8, mortar=0.125, bevel=1 / 512, tilt=0.2, seed=4)
 
@@ -215,19 +215,14 @@ def test_step_tracer_stops_early_in_cycles_and_renders_the_one_chain_image():
     as the one chain where rays hit before, between and after the stops (a deep wall at 70°)."""
     options = dict(depth=0.08, tracing="steps", min_steps=4, max_steps=16, self_shadow=True, shadow_steps=3,
                    bricks_x=6, bricks_y=12, mortar=0.2, bevel=0.1, tilt=0.5, height_variance=0.5, mortar_depth=0.9)
-    plane = render.uv_plane(2.0)
-    render.sun((0.3, -0.4, -1.0))
-    render.world_color((0.05, 0.05, 0.05))
-    render.camera_ortho(2.0, view_deg=70.0, azimuth_deg=30.0)
-    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
-        material = brick_wall_material("Wall", obj=plane, early_out=True, **options)
-        assert [n.target for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"] == ["ALL"]
+    plane = sunlit_wall(70.0)
+    if builds_one_chain_only(lambda: brick_wall_material("Wall", obj=plane, **options)):
         return
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)
         images[early_out] = render.render(resolution=(48, 48)).combined
-        outputs = {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+        outputs = material_outputs(material)
         if not early_out:
             assert list(outputs) == ["ALL"]
             continue
