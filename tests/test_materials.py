@@ -60,11 +60,13 @@ def test_generators_render_finite_images(addon, key, values, backend):
 
 def test_brushed_metal_settings_rebuild_the_group_in_place(addon):
     plane = lit_plane()
+    users_own = bpy.data.node_groups.new("Bumpkit SPS Patch of mine", "ShaderNodeTree")  # unused, like a stale patch
     material, _ = gen.apply([plane], "brushed_metal", {"Samples": "3"})
     group_names = {g.name for g in bpy.data.node_groups}
     material.bumpkit.brushed_metal.samples = "9"
     material.bumpkit.brushed_metal.samples = "3"
     assert {g.name for g in bpy.data.node_groups} == group_names  # rebuilt in place, no copies
+    assert users_own.name in group_names  # a group Bumpkit did not make is never removed
     node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
     material.bumpkit.brushed_metal.angle = 30.0
     node = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")

@@ -8,6 +8,7 @@ import bpy
 from ...addon.core import sps as core
 from ..graph import Graph, Technique, add_param, add_socket, group_node
 from ..idioms import bitangent_sign, fold, select
+from ..tags import is_tagged
 from .options import PARAMS, check_options, used_params
 from .subgroups import hash_group, normal_group
 
@@ -349,9 +350,10 @@ def ensure(options=None, *, name=None, **overrides):
 
 
 def _remove_unused_patches():
-    """Drop the patch groups no SPS group uses any more, so changing N leaves no copies behind."""
+    """Drop the patch groups no SPS group uses any more, so changing N leaves no copies behind
+    (only Bumpkit's own: a group of the user's with a like name stays)."""
     for group in [g for g in bpy.data.node_groups if g.name.startswith(PATCH_GROUP + " ") and g.users == 0
-                  and g.library is None]:
+                  and g.library is None and is_tagged(g)]:
         bpy.data.node_groups.remove(group)
 
 
