@@ -648,17 +648,39 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     return TECHNIQUE.ensure(options, build_tracer, name)
 
 
-CYCLES_CLOSURES = 64  # Cycles' closures per shader (it warns past them); a Principled BSDF counts
-PRINCIPLED_CLOSURES = 12  # (scene/graph.cpp, ShaderGraph::get_num_closures)
+# Cycles' MAX_CLOSURE and a Principled BSDF's closure count (scene/graph.cpp,
+# ShaderGraph::get_num_closures). They size Cycles' closure allocation, summed over a shader's nodes
+# and capped at 64; they do not bound the branches of an early-out tree: a shading point allocates
+# only the closures of the branch it runs (12), so trees of 8 Principled branches and more render
+# the one chain's image bit for bit (tests/test_pom_early_out.py).
+CYCLES_CLOSURES = 64
+PRINCIPLED_CLOSURES = 12
 
 
 def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
-    """The stages after which a Cycles shader of ``branches`` Principled BSDFs stops
-    (:func:`early_out_shader`): evenly from a quarter of ``max_steps`` by eighths (32 steps:
-    8, 12, 16, 20), where the bench's rays hit at 45° to 70° (the step count by view angle
-    uses 15 to 24 of 32 stages with Min Steps 8)."""
+    """``branches - 1`` stops spread evenly from a quarter of ``max_steps`` by eighths (32 steps:
+    8, 12, 16, 20): the first placement, kept for the brick wall's tracers; the heightmap tracer's
+    materials use :func:`hit_stops`."""
     stops = sorted({round(max_steps * (2 + i) / 8) for i in range(branches - 1)} - {0})
     return tuple(k for k in stops if k < max_steps)
+
+
+# Where the stops of :func:`hit_stops` lie, as fractions of Max Steps (32 steps: 2, 5, 8, 10, 12,
+# 14, 17, 21): the 8 stops with the fewest stages paid on average (a ray pays every stage up to
+# the first stop at or after its hit), found by dynamic programming over the stages at which rays
+# of the bench's reliefs hit at 45° and 70° (Min Steps a quarter of Max Steps; counted in numpy,
+# core.pom.Trace.searched). More stops pay back little: each costs Cycles a refinement more to
+# compile (with secant steps about 6 ms at 12 stops, growing with their square), and 12 stops
+# save a quarter of a stage on average.
+HIT_STOP_FRACTIONS = (2 / 32, 5 / 32, 8 / 32, 10 / 32, 12 / 32, 14 / 32, 17 / 32, 21 / 32)
+
+
+def hit_stops(max_steps):
+    """The stops of Cycles' early-out tree (:func:`early_out_shader`) for a tracer of
+    ``max_steps`` stages: dense where rays hit, at ``HIT_STOP_FRACTIONS`` of ``max_steps``
+    (32 steps: 2, 5, 8, 10, 12, 14, 17, 21; 16: 1, 2, 4, 5, 6, 7, 8, 10)."""
+    stops = {round(max_steps * fraction) for fraction in HIT_STOP_FRACTIONS}
+    return tuple(sorted(k for k in stops if 1 <= k < max_steps))
 
 
 def early_out_shader(g, trace, stops, shade, last):

@@ -214,3 +214,32 @@ def test_stiff_cases_stay_finite_and_bounded_with_halving_spare_stages(case):
     if "z clamped" in case:  # view z = cos 89.97° ≈ 5.2e-4: the parallax is that of z = 1e-3, half the unclamped
         assert (view[:, 2] < 1e-3).all()
         assert np.abs(pom.parallax(view, depth)[:, 1]) == pytest.approx(depth * np.abs(view[:, 1]) / 1e-3, rel=1e-5)
+
+
+
+def test_searched_counts_the_stages_before_the_hit():
+    """``Trace.searched`` = m: the ray moved in stages 1..m and is at or below the surface after
+    stage m (the node group's "Go k" is m > k): the hit (refinement none) lies m steps Δ down, the
+    ray was above the surface one step higher, and below it there (m < Max Steps)."""
+    rng = np.random.default_rng(7)
+    heights = rng.random((16, 16)).astype(np.float32) * 0.6 + 0.2
+    sample = pom.bilinear_sampler(heights)
+    count = 400
+    uv = rng.random((count, 2)).astype(np.float32)
+    view = view_at(60.0, count=count)
+    result = pom.trace(sample, uv, view, depth=0.1, min_steps=4, max_steps=16, refinement="none")
+    m = result.searched
+    assert m.dtype == np.int32 and len(np.unique(m)) > 3 and m.max() < 16
+    delta = (np.float32(1) / result.steps.astype(np.float32)).astype(np.float32)
+    p = pom.parallax(view, 0.1)
+
+    def f(h):  # above the surface > 0
+        return h - sample((uv + (h - np.float32(1))[:, None] * p).astype(np.float32))
+
+    h, above = np.ones(count, np.float32), np.zeros(count, bool)
+    for stage in range(1, 17):
+        moving = stage <= m
+        above |= (stage == m) & (f(h) > 0)  # one step above the hit, before stage m moved it
+        h = np.where(moving, np.maximum(h - delta, np.float32(0)), h).astype(np.float32)
+    assert np.array_equal(h, result.height)
+    assert above[m > 0].all() and (f(result.height) <= 0).all()

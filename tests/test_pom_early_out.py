@@ -42,11 +42,13 @@ def _height_image(size=32):
 
 
 @pytest.mark.parametrize("search", ["linear", "cone"])
-def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
+def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, capfd):
     """With self-shadow, silhouette and secant, either search (linear: the demo relief; cone: a
     height image's cone map): the branches (Cycles' output) against the chain alone (EEVEE's
     output made the only one); rays hit before the first stop, between stops and after the last
-    (the Go flags as AOVs), so every branch is rendered."""
+    (the Go flags as AOVs), so every branch is rendered. Nine Principled BSDFs, 108 closures by
+    Cycles' count, past its 64: a shading point allocates only its branch's, and the SVM stack
+    holds the tree."""
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
@@ -57,12 +59,16 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
     if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
         assert list(_outputs(material)) == ["ALL"]
         return
-    stops = pom.early_out_stops(16)
-    assert stops == (4, 6, 8, 10)
+    stops = pom.hit_stops(16)
+    assert stops == (1, 2, 4, 5, 6, 7, 8, 10)
     factors, last = _branch_factors(material)
     assert factors == [f"Go {k}" for k in stops]
     assert last == _outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
+    capfd.readouterr()
     branches = render.render(resolution=(48, 48)).combined
+    printed = "".join(capfd.readouterr())
+    assert "stack" not in printed.lower(), printed  # Cycles' warning "out of SVM stack space"
+    assert "closures exceeded: 108 > 64" in printed  # its count, which caps the allocation only
 
     tree = material.node_tree
     tracer = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and f"Go {stops[0]}" in n.outputs)
@@ -72,9 +78,11 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
         render.aov_output(tree, tracer.outputs[f"Go {k}"], f"go_{k}")
     goes = render.render(resolution=(48, 48), aovs={f"go_{k}": "VALUE" for k in stops})
     covered = goes.alpha > 0.5
-    going = [goes.aovs[f"go_{k}"][covered] for k in stops]
-    assert going[0].min() == 0.0 and going[-1].max() == 1.0  # some stop at the first stop, some go on past the last
-    assert ((going[0] == 1.0) & (going[-1] == 0.0)).any()  # some stop between them
+    going = np.array([goes.aovs[f"go_{k}"][covered] for k in stops])
+    taken = (going == 1.0).sum(0)  # the branch of each pixel: 0 after the first stop .. len(stops) after the last stage
+    counts = np.bincount(taken, minlength=len(stops) + 1)
+    assert (counts[1:-1] > 0).sum() >= len(stops) // 2 and counts[-1] > 0, counts  # branches between and the last
+    assert counts[:2].sum() > 0, counts  # some pixels leave at the first or second stop
 
     tree.nodes.remove(_outputs(material)["CYCLES"])
     _outputs(material)["EEVEE"].target = "ALL"
@@ -91,7 +99,7 @@ def test_roughened_has_the_branches(addon):
     if not compat.cycles_early_out():
         assert list(_outputs(material)) == ["ALL"]
         return
-    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.hit_stops(8)]
 
 
 @pytest.mark.parametrize("stops, message", [

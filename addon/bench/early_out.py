@@ -4,12 +4,14 @@
 The cone bench's scenes (:mod:`.cone`: a plane of one relief image under an orthographic camera,
 the exact bilinear cast as the truth, 256² pixels, the best of ``REPEAT`` renders in rounds) with
 32 linear steps + secant (Min Steps 8) as one chain against the same tracer whose material is a
-tree of Mix Shaders with factor "the ray has not hit after stage k" (``pom.early_out_shader``,
-the stops of ``pom.early_out_stops``): Cycles skips the stages and refinements a ray's branch
-does not use, and the image is the chain's, so the errors match and the figure is the time. Next
-to them the cone search (conservative cones) at the stage count and Min Steps with which the cone
-bench reached linear's p95 and p99 on the scene (``CONE_EQUAL``), as one chain and with the
-branches after ``pom.early_out_stops`` of its stages.
+tree of Mix Shaders with factor "the ray has not hit after stage k" (``pom.early_out_shader``):
+Cycles skips the stages and refinements a ray's branch does not use, and the image is the chain's,
+so the errors match and the figure is the time. The stops: the first placement
+(``pom.early_out_stops``) and the one the materials use (``pom.hit_stops``); each also with the
+POM interpolation alone in every branch (no secant steps: other errors, which the table checks
+against the chain's). Next to them the cone search (conservative cones) at the stage count and Min
+Steps with which the cone bench reached linear's p95 and p99 on the scene (``CONE_EQUAL``), as one
+chain and with the branches after ``pom.hit_stops`` of its stages.
 """
 
 from . import figure, markdown_table
@@ -26,12 +28,17 @@ CONE_EQUAL = {("fbm256", 45.0): (8, 8), ("fbm256", 70.0): (24, 6), ("fbm1024", 4
 
 
 def variants(scene):
-    from ...node_groups.pom import early_out_stops
+    """The chains and branch trees of one scene: linear 32 + secant as one chain, with the first
+    stops (``pom.early_out_stops``) and with ``pom.hit_stops`` (secant, and the POM interpolation
+    alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
+    stages (secant, and POM alone)."""
+    from ...node_groups.pom import early_out_stops, hit_stops
 
     steps, search, kind, least = LINEAR
     cone_steps, cone_least = CONE_EQUAL[scene]
     cone = (cone_steps, "cone", "conservative", cone_least)
-    return (LINEAR, (*LINEAR, early_out_stops(steps)), cone, (*cone, early_out_stops(cone_steps)))
+    return (LINEAR, (*LINEAR, early_out_stops(steps)), (*LINEAR, hit_stops(steps)), (*LINEAR, hit_stops(steps), "pom"),
+            cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"))
 
 
 def rows(quick):
@@ -43,40 +50,55 @@ def rows(quick):
         yield from scene_rows(name, view, variants((name, view)), pixels=pixels, repeat=1 if quick else REPEAT)
 
 
+# the columns of the table after linear's chain: (search, stops, refinement) and their headings
+COLUMNS = ((("linear", "first", "secant"), "linear branches, first stops (8, 12, 16, 20)"),
+           (("linear", "hit", "secant"), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
+           (("linear", "hit", "pom"), "linear branches, hit stops, POM only"),
+           (("cone", None, "secant"), "cone chain"),
+           (("cone", "hit", "secant"), "cone branches, hit stops"),
+           (("cone", "hit", "pom"), "cone branches, hit stops, POM only"))
+
+
+def _key(r):
+    from ...node_groups.pom import early_out_stops
+
+    p = r["params"]
+    stops = tuple(p.get("stops", ()))
+    placement = None if not stops else "first" if stops == early_out_stops(p["steps"]) else "hit"
+    return p["search"], placement, p["refinement"]
+
+
 def readme_tables(report):
-    """{"equal": per scene, linear's chain and branches, and the cone search's chain and branches
-    at the stage count of ``CONE_EQUAL``: p95 / p99 and seconds} (block ``bench:early_out-equal``)."""
+    """{"equal": per scene, linear 32 + secant's chain (p95 / p99, seconds) and every other variant's
+    render time over it, marked where its p95 or p99 is above the chain's, and the cheapest at or
+    below both (block ``bench:early_out-equal``)."""
     scenes = {}
     for r in report["rows"]:
         if r["backend"] == "nodes":
             p = r["params"]
-            key = "plain" if r["variant"] == "plain UV" else (p["search"], bool(p.get("stops")))
+            key = "plain" if r["variant"] == "plain UV" else _key(r)
             scenes.setdefault((p["relief"], p["view_deg"]), {})[key] = r
     lines = []
-
-    def errors(*rows):  # one pair when the rows' errors are the same (branches render the chain's image)
-        shown = [f'{figure(r["metrics"]["uv_error_texels_p95"])} / {figure(r["metrics"]["uv_error_texels_p99"])}'
-                 for r in rows]
-        return shown[0] if len(set(shown)) == 1 else " vs ".join(shown)
-
     for (relief, view), found in sorted(scenes.items()):
-        chain, plain = found[("linear", False)], found["plain"]["seconds"]
+        chain, plain = found[("linear", None, "secant")], found["plain"]["seconds"]
+        m = chain["metrics"]
+
+        def within(r):  # the bench's equal-error rule: p95 and p99 at most the chain's
+            return all(r["metrics"][k] <= m[k] for k in ("uv_error_texels_p95", "uv_error_texels_p99"))
 
         def ratio(r):  # render time over linear's chain, and the same less the plain UV's
             tracing = (r["seconds"] - plain) / max(chain["seconds"] - plain, 1e-9)
             return f'{r["seconds"] / chain["seconds"]:.2f} ({tracing:.2f})'
 
-        line = [relief, f"{view:g}°", errors(chain, found[("linear", True)]), f'{chain["seconds"]:.3g} ({plain:.3g})',
-                ratio(found[("linear", True)])]
-        cone, early = found.get(("cone", False)), found.get(("cone", True))
-        if cone and early:
-            stages = f'{cone["params"]["steps"]} (min {cone["params"]["min_steps"]}), ' \
-                f'stops {", ".join(map(str, early["params"]["stops"]))}'
-            line += [stages, errors(cone, early), ratio(cone), ratio(early)]
-        else:
-            line += ["-"] * 4
+        line = [relief, f"{view:g}°", f'{figure(m["uv_error_texels_p95"])} / {figure(m["uv_error_texels_p99"])}',
+                f'{chain["seconds"]:.3g} ({plain:.3g})']
+        for key, _ in COLUMNS:
+            r = found.get(key)
+            line.append("-" if r is None else ratio(r) + ("" if within(r) else " ✗"))
+        matching = [(r["seconds"], heading) for key, heading in COLUMNS if (r := found.get(key)) and within(r)]
+        best = min(matching, default=None)
+        line.append(f"{best[0] / chain['seconds']:.2f}: {best[1]}" if best else "none")
         lines.append(line)
     header = ["relief", "view", "linear 32+secant p95 / p99", "linear s (plain UV s)",
-              "linear branches (stops 8, 12, 16, 20) s / linear s (less the plain UV s)", "cone stages (Min Steps), stops",
-              "cone p95 / p99", "cone chain s / linear s (less plain)", "cone branches s / linear s (less plain)"]
+              *(f"{heading} s / linear s (less plain)" for _, heading in COLUMNS), "best at ≤ p95 and p99"]
     return {"equal": markdown_table(header, lines)}

@@ -165,7 +165,9 @@ class Trace:
     ``uv``: traced UV; ``height``: ray height at the hit (0..1); ``depth``: depth of the hit
     below the mesh surface, ``(reference - height) · depth`` in the depth unit; ``shadow``: 1 lit,
     0 shadowed (1 without a light); ``alpha``: 0 where a clamped ray left the 0..1 tile, else 1;
-    ``steps``: the linear step count used (int32).
+    ``steps``: the linear step count used (int32); ``searched``: the stages in which the ray
+    still moved (int32, 0 to ``max_steps``; spare stages "freeze"): it has hit after stage k
+    exactly when ``searched <= k``, the node group's "Go k" is ``searched > k``.
     """
 
     uv: np.ndarray
@@ -174,6 +176,7 @@ class Trace:
     shadow: np.ndarray
     alpha: np.ndarray
     steps: np.ndarray
+    searched: np.ndarray = None
 
 
 def step_count(view_z, min_steps, max_steps):
@@ -272,10 +275,12 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     h = np.ones(count, F)
     f = (h - height(h)).astype(F)
     w = delta
+    searched = np.zeros(count, np.int32)
     if cone:
-        h, f, w = _cone_search(lambda h: read(h, sample_cone), h, f, p, delta, height, max_steps)
+        h, f, w, searched = _cone_search(lambda h: read(h, sample_cone), h, f, p, delta, height, max_steps)
     for _ in range(0 if cone else max_steps):
         go = (f > 0).astype(F)
+        searched += go > 0
         if halve:
             half = (w * F(0.5)).astype(F)
             probe = np.maximum(h + half * (go * F(-3) + F(1)), F(0)).astype(F)  # h - Δ or b + w/2
@@ -317,7 +322,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
         shadow = self_shadow(sample_height, uv_hit, hit, light, depth=depth, tile=tile,
                              steps=shadow_steps, sharpness=shadow_sharpness, clamp_uv=clamp_uv)
     return Trace(uv=uv_hit, height=hit, depth=((ref - hit) * F(depth)).astype(F), shadow=shadow,
-                 alpha=alpha, steps=n.astype(np.int32))
+                 alpha=alpha, steps=n.astype(np.int32), searched=searched)
 
 
 def _cone_search(cone_at, h, f, p, delta, height, stages):
@@ -325,19 +330,22 @@ def _cone_search(cone_at, h, f, p, delta, height, stages):
     (``f > 0``) drop by ``c·f / (c + s)``, the largest drop that stays inside the cone of ratio
     ``c`` read under the ray (``s = |p|``: UV units the ray moves per unit of height), but at least
     ``CONE_MIN_STEP · Δ`` (a blended cone between texel centres is not conservative, and near the
-    surface the cone steps shrink). Returns ``b``, ``f(b)`` and the last drop ``w`` (the bracket)."""
+    surface the cone steps shrink). Returns ``b``, ``f(b)``, the last drop ``w`` (the bracket) and
+    the stages in which the ray moved (int32)."""
     s = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]).astype(F)
     least = (delta * F(CONE_MIN_STEP)).astype(F)
     c = cone_at(h)
     w = least
+    searched = np.zeros(len(h), np.int32)
     for _ in range(stages):
         go = (f > 0).astype(F)
+        searched += go > 0
         drop = np.maximum(c * f / np.maximum(c + s, F(DENOM_MIN)), least).astype(F)
         below = np.maximum(h - drop * go, F(0)).astype(F)
         w = np.maximum(h - below, w - go).astype(F)  # the drop (w - 1 is less), or kept once frozen
         h = below
         f, c = (h - height(h)).astype(F), cone_at(h)
-    return h, f, w
+    return h, f, w, searched
 
 
 def hit_normal(sample_height, uv_hit, *, scheme=4, texel=(1 / 256, 1 / 256), depth=0.05, tile=(1.0, 1.0)):
