@@ -659,8 +659,9 @@ PRINCIPLED_CLOSURES = 12
 
 def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
     """``branches - 1`` stops spread evenly from a quarter of ``max_steps`` by eighths (32 steps:
-    8, 12, 16, 20): the first placement, kept for the brick wall's tracers; the heightmap tracer's
-    materials use :func:`hit_stops`."""
+    8, 12, 16, 20), those of the sidebar's Parallax and Roughened materials and the brick wall's
+    tracers: with shadows and normals in every branch, the 8 stops of :func:`hit_stops` render no
+    faster there (``bench cost``) and take Cycles longer to compile and the sidebar to rebuild."""
     stops = sorted({round(max_steps * (2 + i) / 8) for i in range(branches - 1)} - {0})
     return tuple(k for k in stops if k < max_steps)
 
@@ -670,8 +671,8 @@ def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
 # the first stop at or after its hit), found by dynamic programming over the stages at which rays
 # of the bench's reliefs hit at 45° and 70° (Min Steps a quarter of Max Steps; counted in numpy,
 # core.pom.Trace.searched). More stops pay back little: each costs Cycles a refinement more to
-# compile (with secant steps about 6 ms at 12 stops, growing with their square), and 12 stops
-# save a quarter of a stage on average.
+# compile (3 secant steps: about 8 ms a stop at 12 stops, 13 ms at 24), and 12 stops save a
+# quarter of a stage on average.
 HIT_STOP_FRACTIONS = (2 / 32, 5 / 32, 8 / 32, 10 / 32, 12 / 32, 14 / 32, 17 / 32, 21 / 32)
 
 

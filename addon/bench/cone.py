@@ -55,10 +55,15 @@ def _plain_uv(plane):
     return material
 
 
-def scene_rows(name, view, variants, *, pixels, repeat):
+def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     """The exact truth, a plain-UV row and one node-group row per (steps, search, cone kind) of one
     orthographic scene. The renders are timed in rounds (every variant once a round, the first
-    round a warm-up), so that a load on the machine weighs on all of them alike; best of ``repeat``."""
+    round a warm-up), so that a load on the machine weighs on all of them alike; best of ``repeat``.
+    The least CPU time of the process (every render thread's) goes into ``cpu_seconds``: on a
+    shared machine it varies less than the wall time. ``fixed_resolution`` (W, H): each round also
+    renders every variant that small, its best times in ``fixed_seconds`` and ``fixed_cpu_seconds``:
+    what a render costs besides its pixels (Cycles compiling the shader, the scene's sync, writing
+    the file)."""
     import bpy
 
     from .. import render
@@ -90,16 +95,27 @@ def scene_rows(name, view, variants, *, pixels, repeat):
         if stops:
             params.update(stops=list(stops))
         built.append((variant_name(steps, search, kind, least, stops, refinement), steps, plane.active_material, params))
-    best, last = {}, {}
+    best, last, fixed, best_cpu, fixed_cpu = {}, {}, {}, {}, {}
     for round_ in range(repeat + 1):
         for variant, _, material, _ in built:
             plane.data.materials.clear()
             plane.data.materials.append(material)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             last[variant] = render.render(resolution=resolution)
             if round_:
                 best[variant] = min(best.get(variant, float("inf")), time.perf_counter() - start)
+                best_cpu[variant] = min(best_cpu.get(variant, float("inf")), time.process_time() - cpu)
+            if fixed_resolution:
+                start, cpu = time.perf_counter(), time.process_time()
+                render.render(resolution=fixed_resolution)
+                if round_:
+                    fixed[variant] = min(fixed.get(variant, float("inf")), time.perf_counter() - start)
+                    fixed_cpu[variant] = min(fixed_cpu.get(variant, float("inf")), time.process_time() - cpu)
     for variant, steps, _, params in built:
+        params = {**params, "cpu_seconds": best_cpu[variant]}
+        if fixed_resolution:
+            params.update(fixed_seconds=fixed[variant], fixed_cpu_seconds=fixed_cpu[variant],
+                          fixed_resolution=list(fixed_resolution))
         result = last[variant]
         measured = metrics(result.rgb[..., :2], result.alpha, *truth, texels=relief.texels, edges=edges)
         yield row("nodes", variant, {**scene, **params, "timing": f"best of {repeat}, in rounds"}, measured,

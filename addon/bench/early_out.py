@@ -21,6 +21,10 @@ ERROR_METRIC = "uv_error_texels_p99"
 SCENES = (("fbm256", 45.0), ("fbm256", 70.0), ("fbm1024", 45.0), ("fbm1024", 70.0), ("brick", 45.0),
           ("brick", 70.0))
 REPEAT = 5
+# every variant also rendered at 8 × 8 pixels: its time is what a render costs besides the pixels
+# (mostly Cycles compiling the shader, which grows with the branches), so the time less it is
+# what the tracing costs per pixel, the share that remains at many samples or pixels
+FIXED_RESOLUTION = (8, 8)
 # (cone stages, Min Steps) per scene: the cheapest conservative cone rows of ``bench cone`` at or
 # below linear 32 + secant's p95 and p99 (its table "cone-equal")
 CONE_EQUAL = {("fbm256", 45.0): (8, 8), ("fbm256", 70.0): (24, 6), ("fbm1024", 45.0): (12, 12),
@@ -47,7 +51,8 @@ def rows(quick):
     render.reset()
     pixels = 64 * 64 if quick else RESOLUTION[0] * RESOLUTION[1]
     for name, view in SCENES[1:2] if quick else SCENES:
-        yield from scene_rows(name, view, variants((name, view)), pixels=pixels, repeat=1 if quick else REPEAT)
+        yield from scene_rows(name, view, variants((name, view)), pixels=pixels, repeat=1 if quick else REPEAT,
+                              fixed_resolution=FIXED_RESOLUTION)
 
 
 # the columns of the table after linear's chain: (search, stops, refinement) and their headings
@@ -68,10 +73,10 @@ def _key(r):
     return p["search"], placement, p["refinement"]
 
 
-def readme_tables(report):
-    """{"equal": per scene, linear 32 + secant's chain (p95 / p99, seconds) and every other variant's
-    render time over it, marked where its p95 or p99 is above the chain's, and the cheapest at or
-    below both (block ``bench:early_out-equal``)."""
+def _table(report, seconds, less):
+    """Per scene, linear 32 + secant's chain (p95 / p99, ``seconds``) and every other variant's
+    ``seconds`` over the chain's, with in brackets the same less ``less`` (the plain UV's row), marked
+    where its p95 or p99 is above the chain's, and the cheapest at or below both."""
     scenes = {}
     for r in report["rows"]:
         if r["backend"] == "nodes":
@@ -80,25 +85,42 @@ def readme_tables(report):
             scenes.setdefault((p["relief"], p["view_deg"]), {})[key] = r
     lines = []
     for (relief, view), found in sorted(scenes.items()):
-        chain, plain = found[("linear", None, "secant")], found["plain"]["seconds"]
+        chain, plain = found[("linear", None, "secant")], less(found["plain"])
         m = chain["metrics"]
 
         def within(r):  # the bench's equal-error rule: p95 and p99 at most the chain's
             return all(r["metrics"][k] <= m[k] for k in ("uv_error_texels_p95", "uv_error_texels_p99"))
 
-        def ratio(r):  # render time over linear's chain, and the same less the plain UV's
-            tracing = (r["seconds"] - plain) / max(chain["seconds"] - plain, 1e-9)
-            return f'{r["seconds"] / chain["seconds"]:.2f} ({tracing:.2f})'
+        def ratio(r):
+            rest = (seconds(r) - plain) / max(seconds(chain) - plain, 1e-9)
+            return f'{seconds(r) / seconds(chain):.2f} ({rest:.2f})'
 
         line = [relief, f"{view:g}°", f'{figure(m["uv_error_texels_p95"])} / {figure(m["uv_error_texels_p99"])}',
-                f'{chain["seconds"]:.3g} ({plain:.3g})']
+                f'{seconds(chain):.3g} ({plain:.3g})']
         for key, _ in COLUMNS:
             r = found.get(key)
             line.append("-" if r is None else ratio(r) + ("" if within(r) else " ✗"))
-        matching = [(r["seconds"], heading) for key, heading in COLUMNS if (r := found.get(key)) and within(r)]
+        matching = [(seconds(r), heading) for key, heading in COLUMNS if (r := found.get(key)) and within(r)]
         best = min(matching, default=None)
-        line.append(f"{best[0] / chain['seconds']:.2f}: {best[1]}" if best else "none")
+        line.append(f"{best[0] / seconds(chain):.2f}: {best[1]}" if best else "none")
         lines.append(line)
-    header = ["relief", "view", "linear 32+secant p95 / p99", "linear s (plain UV s)",
-              *(f"{heading} s / linear s (less plain)" for _, heading in COLUMNS), "best at ≤ p95 and p99"]
-    return {"equal": markdown_table(header, lines)}
+    return lines
+
+
+def readme_tables(report):
+    """{"equal": per scene, the render times (wall) over linear's chain, in brackets less the plain
+    UV's; "cpu": the same of the CPU times; "pixels": of the CPU times less each variant's 8 × 8
+    render (``FIXED_RESOLUTION``)} (blocks ``bench:early_out-equal``, ``-cpu``, ``-pixels``)."""
+    headings = [f"{heading} / linear" for _, heading in COLUMNS]
+    measures = {"equal": ("s", lambda r: r["seconds"]),
+                "cpu": ("CPU s", lambda r: r["params"]["cpu_seconds"]),
+                "pixels": ("CPU s less 8² px", lambda r: r["params"]["cpu_seconds"] - r["params"]["fixed_cpu_seconds"])}
+    rows = [r for r in report["rows"] if r["backend"] == "nodes"]
+    tables = {}
+    for name, (unit, seconds) in measures.items():
+        if name != "equal" and not all("fixed_cpu_seconds" in r["params"] for r in rows):
+            continue  # a report from before the CPU times and the small renders
+        header = ["relief", "view", "linear 32+secant p95 / p99", f"linear {unit} (plain UV's)",
+                  *(f"{h} (less plain)" for h in headings), "best at ≤ p95 and p99"]
+        tables[name] = markdown_table(header, _table(report, seconds, seconds))
+    return tables
