@@ -659,28 +659,34 @@ PRINCIPLED_CLOSURES = 12
 
 def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
     """``branches - 1`` stops spread evenly from a quarter of ``max_steps`` by eighths (32 steps:
-    8, 12, 16, 20), those of the sidebar's Parallax and Roughened materials and the brick wall's
-    tracers: with shadows and normals in every branch, the 8 stops of :func:`hit_stops` render no
-    faster there (``bench cost``) and take Cycles longer to compile and the sidebar to rebuild."""
+    8, 12, 16, 20): the first placement, kept for the brick wall's tracers; the heightmap materials
+    use the 4 stops of :func:`hit_stops`."""
     stops = sorted({round(max_steps * (2 + i) / 8) for i in range(branches - 1)} - {0})
     return tuple(k for k in stops if k < max_steps)
 
 
-# Where the stops of :func:`hit_stops` lie, as fractions of Max Steps (32 steps: 2, 5, 8, 10, 12,
-# 14, 17, 21): the 8 stops with the fewest stages paid on average (a ray pays every stage up to
-# the first stop at or after its hit), found by dynamic programming over the stages at which rays
-# of the bench's reliefs hit at 45° and 70° (Min Steps a quarter of Max Steps; counted in numpy,
-# core.pom.Trace.searched). More stops pay back little: each costs Cycles a refinement more to
-# compile (3 secant steps: about 8 ms a stop at 12 stops, 13 ms at 24), and 12 stops save a
-# quarter of a stage on average.
-HIT_STOP_FRACTIONS = (2 / 32, 5 / 32, 8 / 32, 10 / 32, 12 / 32, 14 / 32, 17 / 32, 21 / 32)
+# Where the stops of :func:`hit_stops` lie, as fractions of Max Steps, by their count: the stops
+# with the fewest stages paid on average (a ray pays every stage up to the first stop at or after
+# its hit), found by dynamic programming over the stages at which rays of the bench's reliefs hit
+# at 45° and 70° (Min Steps a quarter of Max Steps; counted in numpy, core.pom.Trace.searched).
+# 8 stops (32 steps: 2, 5, 8, 10, 12, 14, 17, 21) pay fewest per pixel; 12 would save a quarter of
+# a stage more. But each stop costs Cycles a refinement more to compile (3 secant steps: about 8 ms
+# a stop at 12 stops, 13 ms at 24), and charged for it (0.7 of a stage each, a render of the
+# bench's one sample) 4 stops pay fewest (32 steps: 3, 8, 12, 18).
+HIT_STOP_FRACTIONS = {8: (2 / 32, 5 / 32, 8 / 32, 10 / 32, 12 / 32, 14 / 32, 17 / 32, 21 / 32),
+                      4: (3 / 32, 8 / 32, 12 / 32, 18 / 32)}
 
 
-def hit_stops(max_steps):
+def hit_stops(max_steps, count=8):
     """The stops of Cycles' early-out tree (:func:`early_out_shader`) for a tracer of
-    ``max_steps`` stages: dense where rays hit, at ``HIT_STOP_FRACTIONS`` of ``max_steps``
-    (32 steps: 2, 5, 8, 10, 12, 14, 17, 21; 16: 1, 2, 4, 5, 6, 7, 8, 10)."""
-    stops = {round(max_steps * fraction) for fraction in HIT_STOP_FRACTIONS}
+    ``max_steps`` stages: dense where rays hit, at ``HIT_STOP_FRACTIONS[count]`` of ``max_steps``
+    (8 stops, 32 steps: 2, 5, 8, 10, 12, 14, 17, 21; 16: 1, 2, 4, 5, 6, 7, 8, 10. 4 stops, 32
+    steps: 3, 8, 12, 18). The sidebar's Parallax and Roughened materials use 4: their shadows and
+    normals make every branch larger, and with 8 they rebuild four times slower and render no faster
+    (``bench cost``)."""
+    if count not in HIT_STOP_FRACTIONS:
+        raise ValueError(f"count={count!r}: allowed are {', '.join(map(str, sorted(HIT_STOP_FRACTIONS)))}")
+    stops = {round(max_steps * fraction) for fraction in HIT_STOP_FRACTIONS[count]}
     return tuple(sorted(k for k in stops if 1 <= k < max_steps))
 
 

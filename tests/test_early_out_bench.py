@@ -30,7 +30,7 @@ def test_the_tables_keep_the_chains_errors_and_pick_the_cheapest_within_them():
     tables = early_out.readme_tables(report)
     assert sorted(tables) == ["cpu", "equal", "pixels"]
     line = tables["equal"].splitlines()[2].split(" | ")
-    assert line[4:8] == ["0.60 (0.56)", "0.50 (0.44)", "0.30 (0.22) ✗", "0.70 (0.67)"]
+    assert line[4:9] == ["0.60 (0.56)", "-", "0.50 (0.44)", "0.30 (0.22) ✗", "0.70 (0.67)"]
     assert line[-1].startswith("0.50: linear branches, hit stops")
     pixels = tables["pixels"].splitlines()[2].split(" | ")
-    assert pixels[5] == "0.49 (0.44)"  # (0.25 - 0.01) / (0.5 - 0.01), less plain (0.24 - 0.04) / (0.49 - 0.04)
+    assert pixels[6] == "0.49 (0.44)"  # (0.25 - 0.01) / (0.5 - 0.01), less plain (0.24 - 0.04) / (0.49 - 0.04)

@@ -41,16 +41,17 @@ def _height_image(size=32):
     return image
 
 
-@pytest.mark.parametrize("search, placement", [("linear", "first"), ("linear", "hit"), ("cone", "hit")])
+@pytest.mark.parametrize("search, placement", [("linear", "four"), ("linear", "eight"), ("cone", "eight")])
 def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, placement, capfd, monkeypatch):
     """With self-shadow, silhouette and secant, either search (linear: the demo relief; cone: a
     height image's cone map): the branches (Cycles' output) against the chain alone (EEVEE's
     output made the only one); rays hit before the first stop, between stops and after the last
-    (the Go flags as AOVs), so every branch is rendered. The materials' stops (``first``) and
+    (the Go flags as AOVs), so every branch is rendered. The materials' 4 stops and the 8 of
     ``pom.hit_stops``: nine Principled BSDFs, 108 closures by Cycles' count, past its 64; a
     shading point allocates only its branch's, and the SVM stack holds the tree."""
-    if placement == "hit":
-        monkeypatch.setattr(pom, "early_out_stops", pom.hit_stops)
+    if placement == "eight":
+        eight = pom.hit_stops
+        monkeypatch.setattr(pom, "hit_stops", lambda max_steps, count: eight(max_steps))
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
@@ -61,8 +62,8 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, plac
     if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
         assert list(_outputs(material)) == ["ALL"]
         return
-    stops = pom.early_out_stops(16)
-    assert stops == {"first": (4, 6, 8, 10), "hit": (1, 2, 4, 5, 6, 7, 8, 10)}[placement]
+    stops = pom.hit_stops(16, 4)
+    assert stops == {"four": (2, 4, 6, 9), "eight": (1, 2, 4, 5, 6, 7, 8, 10)}[placement]
     factors, last = _branch_factors(material)
     assert factors == [f"Go {k}" for k in stops]
     assert last == _outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
@@ -70,7 +71,7 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, plac
     branches = render.render(resolution=(48, 48)).combined
     printed = "".join(capfd.readouterr())
     assert "stack" not in printed.lower(), printed  # Cycles' warning "out of SVM stack space"
-    assert ("closures exceeded: 108 > 64" in printed) == (placement == "hit")  # its count caps the allocation only
+    assert ("closures exceeded: 108 > 64" in printed) == (placement == "eight")  # its count caps the allocation only
 
     tree = material.node_tree
     tracer = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and f"Go {stops[0]}" in n.outputs)
@@ -101,7 +102,7 @@ def test_roughened_has_the_branches(addon):
     if not compat.cycles_early_out():
         assert list(_outputs(material)) == ["ALL"]
         return
-    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.hit_stops(8, 4)]
 
 
 @pytest.mark.parametrize("stops, message", [

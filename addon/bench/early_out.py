@@ -33,15 +33,16 @@ CONE_EQUAL = {("fbm256", 45.0): (8, 8), ("fbm256", 70.0): (24, 6), ("fbm1024", 4
 
 def variants(scene):
     """The chains and branch trees of one scene: linear 32 + secant as one chain, with the first
-    stops (``pom.early_out_stops``) and with ``pom.hit_stops`` (secant, and the POM interpolation
-    alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
+    stops (``pom.early_out_stops``), the 4 of ``pom.hit_stops`` and its 8 (secant, and the POM
+    interpolation alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
     stages (secant, and POM alone)."""
     from ...node_groups.pom import early_out_stops, hit_stops
 
     steps, search, kind, least = LINEAR
     cone_steps, cone_least = CONE_EQUAL[scene]
     cone = (cone_steps, "cone", "conservative", cone_least)
-    return (LINEAR, (*LINEAR, early_out_stops(steps)), (*LINEAR, hit_stops(steps)), (*LINEAR, hit_stops(steps), "pom"),
+    return (LINEAR, (*LINEAR, early_out_stops(steps)), (*LINEAR, hit_stops(steps, 4)), (*LINEAR, hit_stops(steps)),
+            (*LINEAR, hit_stops(steps), "pom"),
             cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"))
 
 
@@ -57,6 +58,7 @@ def rows(quick):
 
 # the columns of the table after linear's chain: (search, stops, refinement) and their headings
 COLUMNS = ((("linear", "first", "secant"), "linear branches, first stops (8, 12, 16, 20)"),
+           (("linear", "hit 4", "secant"), "linear branches, 4 hit stops (3, 8, 12, 18)"),
            (("linear", "hit", "secant"), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
            (("linear", "hit", "pom"), "linear branches, hit stops, POM only"),
            (("cone", None, "secant"), "cone chain"),
@@ -65,11 +67,12 @@ COLUMNS = ((("linear", "first", "secant"), "linear branches, first stops (8, 12,
 
 
 def _key(r):
-    from ...node_groups.pom import early_out_stops
+    from ...node_groups.pom import early_out_stops, hit_stops
 
     p = r["params"]
     stops = tuple(p.get("stops", ()))
-    placement = None if not stops else "first" if stops == early_out_stops(p["steps"]) else "hit"
+    placement = None if not stops else "first" if stops == early_out_stops(p["steps"]) else \
+        "hit 4" if stops == hit_stops(p["steps"], 4) else "hit"
     return p["search"], placement, p["refinement"]
 
 

@@ -282,7 +282,7 @@ def _traced_material(material, height, values, light, *, texel_image=None, texel
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
     search, source = values.get("Search", "linear"), height
-    stops = pom.early_out_stops(int(values["Max Steps"])) if compat.cycles_early_out() else ()
+    stops = pom.hit_stops(int(values["Max Steps"]), 4) if compat.cycles_early_out() else ()
     if search == "cone":  # a height image's cone map, baked here and cached (pom.cone_map_image)
         source = pom.cone_map_image(height, wrap=not clamp_uv, owner=material.name)
     group = pom.ensure(
