@@ -38,11 +38,11 @@ def min_steps(steps):
     return max(1, steps // 4)
 
 
-def variant_name(steps, search, kind=None, least=None, stops=()):
+def variant_name(steps, search, kind=None, least=None, stops=(), refinement="secant"):
     prefix = {None: "", "conservative": "cone ", "relaxed": "relaxed cone "}[kind if search == "cone" else None]
     fixed = f" min {least}" if least not in (None, min_steps(steps)) else ""
     early = f" early-out {','.join(map(str, stops))}" if stops else ""
-    return f"{prefix}{steps}+secant{fixed}{early}"
+    return f"{prefix}{steps}+{refinement}{fixed}{early}"
 
 
 def _plain_uv(plane):
@@ -55,10 +55,15 @@ def _plain_uv(plane):
     return material
 
 
-def scene_rows(name, view, variants, *, pixels, repeat):
+def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     """The exact truth, a plain-UV row and one node-group row per (steps, search, cone kind) of one
     orthographic scene. The renders are timed in rounds (every variant once a round, the first
-    round a warm-up), so that a load on the machine weighs on all of them alike; best of ``repeat``."""
+    round a warm-up), so that a load on the machine weighs on all of them alike; best of ``repeat``.
+    The least CPU time of the process (every render thread's) goes into ``cpu_seconds``: on a
+    shared machine it varies less than the wall time. ``fixed_resolution`` (W, H): each round also
+    renders every variant that small, its best times in ``fixed_seconds`` and ``fixed_cpu_seconds``:
+    what a render costs besides its pixels (Cycles compiling the shader, the scene's sync, writing
+    the file)."""
     import bpy
 
     from .. import render
@@ -77,29 +82,40 @@ def scene_rows(name, view, variants, *, pixels, repeat):
     yield row("truth", "exact", scene, {"nan_pixels": 0}, time.perf_counter() - start)
     edges = relief.edges()
     built = [("plain UV", None, _plain_uv(plane), {})]
-    for steps, search, kind, least, *stops in variants:
-        stops = tuple(stops[0]) if stops else ()
+    for steps, search, kind, least, *more in variants:  # more: stops, then a refinement other than secant
+        stops, refinement = (tuple(more[0]) if more else ()), (more[1] if len(more) > 1 else "secant")
         height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
-        group = node_material(plane, height, steps, "secant", search=search, min_steps=least, stops=stops)
-        params = {"steps": steps, "min_steps": least, "refinement": "secant",
-                  "refine_steps": REFINEMENTS["secant"], "search": search,
+        group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops)
+        params = {"steps": steps, "min_steps": least, "refinement": refinement,
+                  "refine_steps": REFINEMENTS[refinement], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}
         if search == "cone":
             params.update(cone_kind=kind, cone_bake_seconds=relief.cone_seconds)
         if stops:
             params.update(stops=list(stops))
-        built.append((variant_name(steps, search, kind, least, stops), steps, plane.active_material, params))
-    best, last = {}, {}
+        built.append((variant_name(steps, search, kind, least, stops, refinement), steps, plane.active_material, params))
+    best, last, fixed, best_cpu, fixed_cpu = {}, {}, {}, {}, {}
     for round_ in range(repeat + 1):
         for variant, _, material, _ in built:
             plane.data.materials.clear()
             plane.data.materials.append(material)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             last[variant] = render.render(resolution=resolution)
             if round_:
                 best[variant] = min(best.get(variant, float("inf")), time.perf_counter() - start)
+                best_cpu[variant] = min(best_cpu.get(variant, float("inf")), time.process_time() - cpu)
+            if fixed_resolution:
+                start, cpu = time.perf_counter(), time.process_time()
+                render.render(resolution=fixed_resolution)
+                if round_:
+                    fixed[variant] = min(fixed.get(variant, float("inf")), time.perf_counter() - start)
+                    fixed_cpu[variant] = min(fixed_cpu.get(variant, float("inf")), time.process_time() - cpu)
     for variant, steps, _, params in built:
+        params = {**params, "cpu_seconds": best_cpu[variant]}
+        if fixed_resolution:
+            params.update(fixed_seconds=fixed[variant], fixed_cpu_seconds=fixed_cpu[variant],
+                          fixed_resolution=list(fixed_resolution))
         result = last[variant]
         measured = metrics(result.rgb[..., :2], result.alpha, *truth, texels=relief.texels, edges=edges)
         yield row("nodes", variant, {**scene, **params, "timing": f"best of {repeat}, in rounds"}, measured,
