@@ -11,7 +11,8 @@ short at any step count.
 
 Build-time options (each change rebuilds the group in place, see :func:`ensure`):
 ``max_steps`` (stages), ``refinement`` + ``refine_steps``, ``depth_units`` ("UV" or
-"SCENE"), ``clamp_uv`` (silhouette alpha), ``shadow_steps`` (0 = no shadow nodes), ``lod``,
+"SCENE"), ``clamp_uv`` (silhouette alpha), ``shadow_steps`` (0 = no shadow nodes), ``lod``
+(``core.LOD_MODES``: off, by camera depth, or by texel footprint, see :func:`_footprint_fade`),
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
 UV map, as Blender's own nodes read an empty name) and the height source: a node
 group (Vector "UV") → (Float "Height") or an image with its interpolation.
@@ -220,19 +221,23 @@ def remove_unused_images(names):
 
 
 def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
+    lod = core.check_lod(lod)
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="surface UV of the chosen UV map")
     for param in (core.DEPTH, core.REFERENCE, core.MIN_STEPS):
         add_param(tree, param)
-    if depth_units == "SCENE":
+    if depth_units == "SCENE" or lod == "footprint":  # the footprint needs a UV unit's world length
         add_param(tree, core.TILE_U)
         add_param(tree, core.TILE_V)
     if shadow_steps:
         add_socket(tree, "Light Direction", "INPUT", "NodeSocketVector", default=(0.0, 0.0, 1.0),
                    description="world-space direction towards the light")
         add_param(tree, core.SHARPNESS)
-    if lod:
+    if lod == "depth":
         add_param(tree, core.LOD_START)
         add_param(tree, core.LOD_LENGTH)
+    if lod == "footprint":
+        for param in (core.LOD_TEXELS, core.LOD_FOOTPRINT_START, core.LOD_FOOTPRINT_LENGTH, core.LOD_PIXEL_SIZE):
+            add_param(tree, param)
     if normal_scheme is not None:
         add_param(tree, core.TEXEL_U)
         add_param(tree, core.TEXEL_V)
@@ -299,6 +304,7 @@ class _Reads:
         self.ray = {"p": p, "ref": ref, "uv0": uv0}
         self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
         self.sample_with_cone = _sampler(g, source, clamp_uv, ("Height", "Cone"))
+        self.step_keep = None  # footprint LOD: 1 - fade scales the step count (build)
 
     def in_step(self, sg, shared, outputs=("Height",)):
         return _sampler(sg, self.source, self.clamp_uv, outputs), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
@@ -314,20 +320,72 @@ def _scene_tile(g, t, b):
     return g.input(core.TILE_U.name) / stretch(t), g.input(core.TILE_V.name) / stretch(b)
 
 
-def _lod_fade(g, p):
-    """``p`` faded to 0 over LOD Length from LOD Start (camera depth): plain UVs far away."""
-    camera = g.node("ShaderNodeCameraData", label="Camera")
-    fade = g.math("DIVIDE", g.out(camera, "View Z Depth") - g.input(core.LOD_START.name),
-                  g.max(g.input(core.LOD_LENGTH.name), 1e-6), clamp=True)
-    return g.scale(p, 1.0 - fade)
+def _lod_fade(g, measure, start, length):
+    """Mirror of ``core.lod_fade``: 0 before ``start``, 1 after ``start + length`` (params)."""
+    return g.math("DIVIDE", measure - g.input(start.name), g.max(g.input(length.name), 1e-6), clamp=True)
 
 
-def _step_size(g, e, max_steps):
-    """Δ = 1/n with the step count by view angle: round(max + (min - max)·z), clamped to [min, max]."""
+def _camera_depth(g):
+    return g.out(g.node("ShaderNodeCameraData", label="Camera"), "View Z Depth")
+
+
+def _footprint_fade(g, e, tile):
+    """The fade of footprint LOD (mirror of ``core.texel_footprint`` and ``core.lod_fade``).
+
+    Shader nodes have no UV derivatives, so the footprint is rebuilt from what they have: the
+    camera depth (Camera Data) times LOD Pixel Size (a pixel's width at depth 1, from the camera's
+    lens and the render resolution: :func:`drive_pixel_size`) is the pixel's width at the
+    surface, the slant of the view 1 / max(view z, Z_MIN) stretches it along the surface, and the
+    world length of one UV unit (``tile``, the shorter of U and V) over LOD Texels is a texel's.
+    An orthographic camera has no such depth law: its footprint is not followed.
+    """
+    slant = g.max(e.z, core.Z_MIN)
+    world = _camera_depth(g) * g.input(core.LOD_PIXEL_SIZE.name) / slant
+    texels = world / g.min(tile[0], tile[1]) * g.input(core.LOD_TEXELS.name)
+    return _lod_fade(g, texels, core.LOD_FOOTPRINT_START, core.LOD_FOOTPRINT_LENGTH)
+
+
+PIXEL_SIZE_EXPRESSION = "2 * tan(angle / 2) / (max(width, height) * percent / 100)"
+
+
+def drive_pixel_size(node, scene):
+    """Drive the "LOD Pixel Size" input of the tracer's Group ``node`` from ``scene``'s camera
+    (whichever object is the scene camera when the driver runs) and render size:
+    2·tan(fov/2) / pixels across the sensor-fit side (``PIXEL_SIZE_EXPRESSION``, a simple
+    expression, so it runs without Python scripts allowed). Sensor fit Auto or Horizontal with
+    the wider side horizontal; a perspective camera. Returns the driver's F-Curve."""
+    fcurve = node.inputs[core.LOD_PIXEL_SIZE.name].driver_add("default_value")
+    driver = fcurve.driver
+    driver.type = "SCRIPTED"
+    for name, path in (("angle", "camera.data.angle"), ("width", "render.resolution_x"),
+                       ("height", "render.resolution_y"), ("percent", "render.resolution_percentage")):
+        variable = driver.variables.new()
+        variable.name, variable.type = name, "SINGLE_PROP"
+        variable.targets[0].id_type = "SCENE"
+        variable.targets[0].id = scene
+        variable.targets[0].data_path = path
+    driver.expression = PIXEL_SIZE_EXPRESSION
+    return fcurve
+
+
+def pixel_size(camera, scene):
+    """What :func:`drive_pixel_size`'s driver computes, for ``camera`` (its data) and ``scene``."""
+    import math
+
+    render = scene.render
+    return 2 * math.tan(camera.data.angle / 2) / (max(render.resolution_x, render.resolution_y)
+                                                    * render.resolution_percentage / 100)
+
+
+def _step_size(g, e, max_steps, keep=None):
+    """Δ = 1/n with the step count by view angle: round(max + (min - max)·z), clamped to [min, max];
+    ``keep`` (footprint LOD's 1 - fade): n scaled by it, rounded, at least 1 (``core.step_count``)."""
     min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
     ez = g.max(e.z, core.Z_MIN)
     count = g.min(g.max(g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), ez, max_steps + 0.5)),
                         min_steps), float(max_steps))
+    if keep is not None:
+        count = g.max(g.floor(g.math("MULTIPLY_ADD", count, keep, 0.5)), 1.0)
     return 1.0 / count
 
 
@@ -336,7 +394,7 @@ def _cone_search(g, reads, e, p, max_steps, stops=()):
     max(c·f / (c + s), CONE_MIN_STEP·Δ) while above the surface. Returns b, f(b), the last drop w
     and ``None`` (no UV carried); with ``stops``, a list of these after each stage k of ``stops``
     and, last, after every stage (a frozen cone stage, too, keeps its state exactly)."""
-    least = _step_size(g, e, max_steps) * core.CONE_MIN_STEP
+    least = _step_size(g, e, max_steps, reads.step_keep) * core.CONE_MIN_STEP
     h = g.value(1.0, label="h = 1")
     height, cone = reads.sample_with_cone(reads.at(h))
 
@@ -371,7 +429,7 @@ def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     these after each stage k of ``stops`` and, last, after every stage. A frozen stage keeps its
     state exactly, so the bracket after stage k of a ray that has hit is the final one.
     """
-    delta = _step_size(g, e, max_steps)
+    delta = _step_size(g, e, max_steps, reads.step_keep)
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
@@ -553,6 +611,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
+    lod = core.check_lod(lod)
     source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
     for k in stops:
@@ -566,9 +625,16 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     e = _to_tangent(g, view, t, b, n)
     tile = _scene_tile(g, t, b) if depth_units == "SCENE" else None
     p = _parallax(g, e, depth, tile)
-    if lod:
-        p = _lod_fade(g, p)
+    keep = None
+    if lod == "depth":
+        keep = 1.0 - _lod_fade(g, _camera_depth(g), core.LOD_START, core.LOD_LENGTH)
+    elif lod == "footprint":
+        keep = 1.0 - _footprint_fade(g, e, tile or _scene_tile(g, t, b))
+    if keep is not None:
+        p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
+    if lod == "footprint":
+        reads.step_keep = keep
 
     # search, refine, then what the hit shows
     def hit_outputs(hg, reads, bracket, frame, depth, tile, get=None):  # of the hit refined in one bracket
@@ -626,6 +692,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
+    lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
@@ -634,7 +701,8 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     options = dict(height=height.name, height_kind=type(height).__name__, max_steps=max_steps,
                    refinement=refinement, refine_steps=refine_steps if refinement in ("binary", "secant") else 0,
-                   depth_units=depth_units, clamp_uv=bool(clamp_uv), shadow_steps=shadow_steps, lod=bool(lod),
+                   depth_units=depth_units, clamp_uv=bool(clamp_uv), shadow_steps=shadow_steps,
+                   lod=lod if lod == "footprint" else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
                    **({"stops": list(stops)} if stops else {}))

@@ -214,3 +214,38 @@ def test_stiff_cases_stay_finite_and_bounded_with_halving_spare_stages(case):
     if "z clamped" in case:  # view z = cos 89.97° ≈ 5.2e-4: the parallax is that of z = 1e-3, half the unclamped
         assert (view[:, 2] < 1e-3).all()
         assert np.abs(pom.parallax(view, depth)[:, 1]) == pytest.approx(depth * np.abs(view[:, 1]) / 1e-3, rel=1e-5)
+
+
+def test_texel_footprint_counts_texels_per_pixel_along_the_view():
+    # a pixel 0.001 wide at depth 1, seen at depth 10 under view z 0.5: 0.02 scene units along
+    # the surface; a UV unit of 2 scene units holds 64 texels, so a texel is 1/32 scene units
+    texels = pom.texel_footprint(np.array([10.0, 20.0]), np.array([0.5, 0.5]), 0.001, 2.0, 64)
+    assert texels == pytest.approx([0.64, 1.28], rel=1e-6)
+    assert pom.texel_footprint([1.0], [-0.3], 1.0, 1.0, 1)[0] == pytest.approx(1 / pom.Z_MIN)  # clamped slant
+    # Cycles' derivatives: one radius across the view, stretched by the same slant
+    across = np.array([[0.01, 0.0], [0.0, 0.02]])
+    assert pom.uv_footprint(across, across[::-1], [0.5, 0.25], 64) == pytest.approx([2.56, 5.12], rel=1e-6)
+
+
+def test_footprint_fade_scales_the_steps_down_to_one_and_keeps_the_plain_uv():
+    assert pom.step_count([0.0, 0.0, 0.0], 8, 32, fade=np.array([0.0, 0.5, 1.0])).tolist() == [32, 16, 1]
+    assert pom.step_count([1.0], 8, 32, fade=np.array([0.97])).tolist() == [1]  # at least one step
+    uv0 = np.random.default_rng(7).random((60, 2)).astype(np.float32)
+    view = view_at(75.0, count=60)
+    fade = pom.lod_fade(pom.texel_footprint(np.linspace(0.5, 12, 60), view[:, 2], 0.0005, 1.0, 256), 1.0, 3.0)
+    assert fade.min() == 0 and fade.max() == 1 and ((fade > 0) & (fade < 1)).any()
+    result = pom.trace(pom.demo_height, uv0, view, fade=fade, fade_steps=True, refinement="secant")
+    far, near = fade == 1, fade == 0
+    assert np.array_equal(result.uv[far], uv0[far]) and (result.steps[far] == 1).all()
+    # one step from the top still finds the plain surface's height (f is linear without parallax)
+    assert result.height[far] == pytest.approx(pom.demo_height(uv0[far]), abs=1e-6)
+    full = pom.trace(pom.demo_height, uv0, view, refinement="secant")
+    assert np.array_equal(result.uv[near], full.uv[near])
+    assert (result.steps <= full.steps).all() and (result.steps[fade > 0.1] < full.steps[fade > 0.1]).all()
+
+
+def test_lod_modes_are_checked():
+    assert [pom.check_lod(x) for x in (False, True, "off", "depth", "footprint")] == \
+        ["off", "depth", "off", "depth", "footprint"]
+    with pytest.raises(ValueError, match="lod='texels': allowed are off, depth, footprint"):
+        pom.check_lod("texels")

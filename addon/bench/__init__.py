@@ -42,6 +42,7 @@ TECHNIQUES = {
     "flakes": ".flakes",
     "cone": ".cone",
     "early_out": ".early_out",
+    "lod": ".lod",
 }
 
 

@@ -339,8 +339,9 @@ def camera_rays(camera, width, height):
     return np.broadcast_to(m[:3, 3], directions.shape), directions
 
 
-def cast_bilinear(image, origins, directions, *, depth, plane=PLANE):
-    """Exact hits of straight rays on the relief of ``image`` read bilinearly (clamped, EXTEND).
+def cast_bilinear(image, origins, directions, *, depth, plane=PLANE, wrap=False, extent=None):
+    """Exact hits of straight rays on the relief of ``image`` read bilinearly (clamped, EXTEND;
+    ``wrap``: repeated, REPEAT, over a square of ``extent`` scene units, default ``plane``).
 
     ``image`` (H, W) heights, row 0 on top; ``origins`` / ``directions`` (..., 3) world rays
     (the plane of ``plane`` scene units at the origin, facing +Z, relief ``depth`` UV units
@@ -358,7 +359,10 @@ def cast_bilinear(image, origins, directions, *, depth, plane=PLANE):
     # texel-centre coordinates: x = u·W - 0.5, y = (1 - v)·H - 0.5, height h = 1 + z / depth
     start = o * scale + np.array([cols / 2 - 0.5, rows / 2 - 0.5, 1.0])
     step = d * scale
-    low, high = np.array([-0.5, -0.5, 0.0]), np.array([cols - 0.5, rows - 0.5, 1.0])
+    reach = (plane if extent is None else extent) / plane / 2  # repeats either side of the centre
+    low = np.array([cols / 2 - 0.5 - reach * cols, rows / 2 - 0.5 - reach * rows, 0.0])
+    high = np.array([cols / 2 - 0.5 + reach * cols, rows / 2 - 0.5 + reach * rows, 1.0])
+    first, last = np.floor(low[:2]).astype(np.int64), np.floor(high[:2]).astype(np.int64)  # cells: -1, W - 1
     with np.errstate(divide="ignore", invalid="ignore"):
         t0, t1 = (low - start) / step, (high - start) / step
     t0 = np.where(step == 0, np.where((start >= low) & (start <= high), -np.inf, np.inf), t0)
@@ -370,12 +374,12 @@ def cast_bilinear(image, origins, directions, *, depth, plane=PLANE):
     active = np.flatnonzero(t_in < t_out)
     t = t_in[active]
     point = start[active] + t[:, None] * step[active]
-    cell = np.clip(np.floor(point[:, :2]), [-1, -1], [cols - 1, rows - 1]).astype(np.int64)
+    cell = np.clip(np.floor(point[:, :2]), first, last).astype(np.int64)
     # a ray entering exactly on a boundary while moving backwards belongs to the lower cell
     for axis in (0, 1):
         back = (step[active, axis] < 0) & (point[:, axis] == cell[:, axis])
         cell[back, axis] -= 1
-    cell = np.clip(cell, -1, [cols - 1, rows - 1])
+    cell = np.clip(cell, first, last)
     while active.size:
         s = step[active]
         sx, sy, sz = s[:, 0], s[:, 1], s[:, 2]
@@ -386,8 +390,11 @@ def cast_bilinear(image, origins, directions, *, depth, plane=PLANE):
         length = np.minimum(np.minimum(next_x, next_y), t_out[active] - t)
         length = np.maximum(length, 0.0)
         ix, iy = cell[:, 0], cell[:, 1]
-        cx0, cx1 = np.clip(ix, 0, cols - 1), np.clip(ix + 1, 0, cols - 1)
-        cy0, cy1 = np.clip(iy, 0, rows - 1), np.clip(iy + 1, 0, rows - 1)
+        if wrap:
+            cx0, cx1, cy0, cy1 = np.mod(ix, cols), np.mod(ix + 1, cols), np.mod(iy, rows), np.mod(iy + 1, rows)
+        else:
+            cx0, cx1 = np.clip(ix, 0, cols - 1), np.clip(ix + 1, 0, cols - 1)
+            cy0, cy1 = np.clip(iy, 0, rows - 1), np.clip(iy + 1, 0, rows - 1)
         h00, h10, h01, h11 = img[cy0, cx0], img[cy0, cx1], img[cy1, cx0], img[cy1, cx1]
         a0, b0 = p0[:, 0] - ix, p0[:, 1] - iy  # local coordinates at τ = 0, moving by (sx, sy) per τ
         # f(τ) = h(τ) - H(a(τ), b(τ)) = A τ² + B τ + C
@@ -403,7 +410,8 @@ def cast_bilinear(image, origins, directions, *, depth, plane=PLANE):
         move_x = next_x <= next_y
         cell[:, 0] += np.where(move_x, np.sign(sx), 0).astype(np.int64)
         cell[:, 1] += np.where(~move_x, np.sign(sy), 0).astype(np.int64)
-        keep = leaving & (cell[:, 0] >= -1) & (cell[:, 0] <= cols - 1) & (cell[:, 1] >= -1) & (cell[:, 1] <= rows - 1)
+        keep = leaving & (cell[:, 0] >= first[0]) & (cell[:, 0] <= last[0]) & (cell[:, 1] >= first[1]) & \
+            (cell[:, 1] <= last[1])
         active, t, cell = active[keep], t_end[keep], cell[keep]
     hit = np.isfinite(hit_t)
     point = start + np.nan_to_num(hit_t)[:, None] * step

@@ -89,12 +89,26 @@ LOD_START = Param("LOD Start", 20.0, 0.0, 1e9, unit="scene units",
                   description="camera depth where the tracing starts fading to the plain surface UV", osl="LODStart")
 LOD_LENGTH = Param("LOD Length", 10.0, 1e-6, 1e9, unit="scene units",
                    description="camera depth over which the fade runs", osl="LODLength")
+LOD_TEXELS = Param("LOD Texels", 256.0, 1.0, 65536.0, unit="texels per UV unit",
+                   description="footprint LOD: the relief's texels along one UV unit (its image's width)",
+                   osl="LODTexels")
+LOD_FOOTPRINT_START = Param("LOD Footprint Start", 1.0, 0.0, 1e6, unit="texels per pixel",
+                            description="footprint LOD: where the tracing starts fading to the plain surface UV",
+                            osl="LODFootprintStart")
+LOD_FOOTPRINT_LENGTH = Param("LOD Footprint Length", 3.0, 1e-6, 1e6, unit="texels per pixel",
+                             description="footprint LOD: the footprint range over which the fade runs",
+                             osl="LODFootprintLength")
+# 2·tan(fov/2) / pixels across: a 50 mm lens on a 36 mm sensor at 1920 pixels (the OSL script
+# reads the footprint from its UV derivatives instead); driven from the scene camera (node_groups.pom)
+LOD_PIXEL_SIZE = Param("LOD Pixel Size", 0.72 / 1920, 1e-9, 10.0, unit="scene units per unit of camera depth",
+                       description="footprint LOD: a pixel's width at camera depth 1 (perspective camera)")
 TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along U",
                 osl="TexelU")
 TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along V",
                 osl="TexelV")
 PARAMS = (DEPTH, REFERENCE, MIN_STEPS, STEPS, REFINE_STEPS, SHADOW_STEPS, TILE_U, TILE_V, SHARPNESS, LOD_START,
-          LOD_LENGTH, TEXEL_U, TEXEL_V)
+          LOD_LENGTH, LOD_TEXELS, LOD_FOOTPRINT_START, LOD_FOOTPRINT_LENGTH, LOD_PIXEL_SIZE, TEXEL_U, TEXEL_V)
+LOD_MODES = ("off", "depth", "footprint")  # no fade, by camera depth, by texels per pixel
 # The sidebar's depth: in UV units and at most one tile deep.
 UV_DEPTH = replace(DEPTH, max=1.0, unit="UV units")
 
@@ -176,11 +190,15 @@ class Trace:
     steps: np.ndarray
 
 
-def step_count(view_z, min_steps, max_steps):
-    """Linear steps for a (clamped) tangent-space view z: many at grazing views, few head-on."""
+def step_count(view_z, min_steps, max_steps, fade=None):
+    """Linear steps for a (clamped) tangent-space view z: many at grazing views, few head-on;
+    with ``fade`` (N,) 0..1 (footprint LOD) scaled by ``1 - fade``, rounded, at least 1."""
     z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
     n = np.floor(F(min_steps - max_steps) * z + F(max_steps + 0.5))
-    return np.clip(n, min_steps, max_steps).astype(F)
+    n = np.clip(n, min_steps, max_steps).astype(F)
+    if fade is not None:
+        n = np.maximum(np.floor(n * (F(1) - np.asarray(fade, F)) + F(0.5)), F(1)).astype(F)
+    return n
 
 
 def parallax(direction, depth, tile=(1.0, 1.0)):
@@ -200,6 +218,50 @@ def lod_fade(distance, start, length):
     return np.clip((np.asarray(distance, F) - F(start)) / F(max(length, 1e-6)), 0, 1).astype(F)
 
 
+def check_lod(lod):
+    """The LOD mode of ``lod``: ``False``/``True`` stand for "off"/"depth" (``LOD_MODES``)."""
+    if lod is False or lod is None:
+        return "off"
+    if lod is True:
+        return "depth"
+    if lod not in LOD_MODES:
+        raise ValueError(f"lod={lod!r}: allowed are {', '.join(LOD_MODES)}")
+    return lod
+
+
+def texel_footprint(zdepth, view_z, pixel_size, tile_length, texels):
+    """Texels of the relief one pixel covers along its footprint's long axis (N,), as the node
+    group estimates it: the pixel's width at the camera depth, ``zdepth · pixel_size`` (scene
+    units), stretched by the slant ``1 / max(view_z, Z_MIN)``, over the world length of one texel
+    ``tile_length / texels``.
+
+    ``zdepth`` (N,) camera depth (scene units); ``view_z`` (N,) tangent-space view z;
+    ``pixel_size`` (:data:`LOD_PIXEL_SIZE`); ``tile_length`` (N,) or scalar, world length of one UV
+    unit (the shorter of U and V); ``texels`` per UV unit (:data:`LOD_TEXELS`). The OSL script
+    measures it from the UV's screen derivatives (:func:`uv_footprint`).
+    """
+    z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
+    world = (np.asarray(zdepth, F) * F(pixel_size) / z).astype(F)
+    return (world / np.asarray(tile_length, F) * F(texels)).astype(F)
+
+
+def uv_footprint(duv_dx, duv_dy, view_z, texels):
+    """Texels per pixel along the footprint's long axis (N,) from the UV's screen derivatives
+    (N, 2) each, as the OSL script reads them (``Dx(UV)``, ``Dy(UV)``): the longer of the two,
+    stretched by the slant ``1 / max(view_z, Z_MIN)``, times ``texels`` per UV unit.
+
+    Why the slant: Cycles keeps a ray's differential as one radius (a cone; "compact
+    differentials" since Cycles 3.0, kernel/util/differential.h) and spreads it as two
+    orthogonal vectors of that length in the surface plane, so its ``Dx(UV)`` and ``Dy(UV)``
+    are the footprint across the view, the same on every slant; the footprint along the view
+    is that over the slant, as in :func:`texel_footprint`.
+    """
+    dx = np.sqrt((np.asarray(duv_dx, F) ** 2).sum(-1))
+    dy = np.sqrt((np.asarray(duv_dy, F) ** 2).sum(-1))
+    z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
+    return (np.maximum(dx, dy) / z * F(texels)).astype(F)
+
+
 def _clamp01(uv):
     return np.minimum(np.maximum(uv, F(0)), F(1))
 
@@ -213,7 +275,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None):
+          sample_cone=None, fade_steps=False):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -221,7 +283,8 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     k for binary and secant; ``clamp_uv`` clamps every read to the tile and sets ``alpha``;
     ``light`` (N, 3) or (3,) tangent-space direction towards the light (any length) with
     ``shadow_steps`` > 0 samples and ``shadow_sharpness`` (per unit height) gives ``shadow``;
-    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs;
+    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs, and with
+    ``fade_steps`` (footprint LOD) the linear step count too (:func:`step_count`);
     ``spare_stages`` "freeze" or "halve" (see the module docstring); ``search`` "linear" or
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
     :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring).
@@ -254,7 +317,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     p = parallax(view, depth, tile)
     if fade is not None:
         p = (p * (F(1) - np.asarray(fade, F))[:, None]).astype(F)
-    n = step_count(view[:, 2], min_steps, max_steps)
+    n = step_count(view[:, 2], min_steps, max_steps, fade if fade_steps else None)
     delta = (F(1) / n).astype(F)
 
     def at(h):
