@@ -32,7 +32,7 @@ Metrics over the pixels the plane covers fully:
   ``plain UV`` (no tracing) and the node group's early-out branches (``pom.early_out_shader``:
   the only way a node graph skips the stages a faded ray does not need).
 The footprint the node group estimates against the exact one is a row (``footprint_ratio_*``),
-and the driver's cost a row (``driver``: milliseconds per scene update, with 64 driven nodes).
+and the driver's cost a row (``driver``: milliseconds per scene update after a lens change, with 64 driven nodes and with none).
 """
 
 import math
@@ -59,6 +59,7 @@ SAMPLES, QUICK_SAMPLES = 64, 16  # of the timed renders
 REPEAT = 3
 SUPERSAMPLES_MIN, SUPERSAMPLES_MAX = 2, 8
 VARIANTS = ("off", "depth", "depth tuned", "footprint")
+SWEEP_STARTS = (1.0, 4.0, 16.0, 32.0)  # LOD Footprint Start of the numpy sweep (Length 3 × Start)
 OSL_LOD = {"off": 0, "depth": 1, "depth tuned": 1, "footprint": 2}
 DRIVEN_NODES = 64
 
@@ -165,10 +166,6 @@ class Rays:
         return np.bincount(self.pixel, weights=~self.covered, minlength=width * height) == 0
 
 
-def pixel_size(camera, resolution):
-    return 2 * math.tan(camera.data.angle / 2) / max(resolution)
-
-
 def exact_footprint(rays):
     """Texels per pixel along the footprint's long axis from the UV's true screen derivatives
     (full ray differentials), (n,): the supersampling's measure and the estimates' judge."""
@@ -192,7 +189,11 @@ def cycles_footprint(rays):
 
 def node_footprint(rays):
     """Texels per pixel as the node group estimates them (``core.texel_footprint``), (n,)."""
-    return core.texel_footprint(rays.zdepth, rays.view[:, 2], pixel_size(rays.camera, rays.resolution), TILE, TEXELS)
+    import bpy
+
+    from ...node_groups.pom import pixel_size
+
+    return core.texel_footprint(rays.zdepth, rays.view[:, 2], pixel_size(rays.camera, bpy.context.scene), TILE, TEXELS)
 
 
 def tuned_depth(camera, resolution):
@@ -376,8 +377,8 @@ def render_seconds(resolution, repeat, samples, *, osl=False):
 
 
 def driver_row(plane, height, camera, resolution):
-    """Milliseconds per scene update with ``DRIVEN_NODES`` driven LOD Pixel Size inputs, less
-    the same scene without drivers; and whether the driver reads the camera right."""
+    """Milliseconds per scene update after a lens change with ``DRIVEN_NODES`` driven LOD Pixel
+    Size inputs and with none; and whether the driver reads the camera right."""
     import bpy
 
     from .. import render
@@ -391,20 +392,38 @@ def driver_row(plane, height, camera, resolution):
         builder.drive_pixel_size(extra, bpy.context.scene)
     render.configure(resolution=resolution)
     scene = bpy.context.scene
+    lens = camera.data.angle
 
-    def updates():
-        for frame in range(1, 21):
-            scene.frame_set(frame)
+    def updates():  # the user turns the lens: the drivers read the camera again
+        for step in range(20):
+            camera.data.angle = lens * (1 + 0.01 * (step % 2))
+            bpy.context.view_layer.update()
+        camera.data.angle = lens
+        bpy.context.view_layer.update()
 
-    driven, _ = timed(updates, repeat=3)
+    driven, _ = timed(updates, repeat=5)
     reads = node.inputs[core.LOD_PIXEL_SIZE.name].default_value
     for extra in nodes:
         extra.inputs[core.LOD_PIXEL_SIZE.name].driver_remove("default_value")
-    plain, _ = timed(updates, repeat=3)
+    plain, _ = timed(updates, repeat=5)
     expected = builder.pixel_size(camera, scene)
     return row("blender", "driver", {"driven_nodes": DRIVEN_NODES, "updates": 20},
-               {"driver_ms_per_update": max(driven - plain, 0.0) / 20 * 1000,
+               {"driven_ms_per_update": driven / 20 * 1000, "undriven_ms_per_update": plain / 20 * 1000,
                 "driver_pixel_size_error": abs(reads - expected) / expected}, driven / 20)
+
+
+def sweep_rows(judge, base):
+    """numpy rows: the footprint-averaged picture error of footprint LOD by LOD Footprint Start
+    (``SWEEP_STARTS``, Length 3 × Start), with the share of pixels it fades at all."""
+    rays = judge.samples
+    for start in SWEEP_STARTS:
+        values = {core.LOD_TEXELS.name: float(TEXELS), core.LOD_FOOTPRINT_START.name: start,
+                  core.LOD_FOOTPRINT_LENGTH.name: 3 * start}
+        begin = time.perf_counter()
+        averaged = judge.averaged(numpy_trace(rays, "footprint", values))
+        faded = rays.mean((node_footprint(rays) > start).astype(float))[judge.full] > 0
+        yield row("numpy", f"footprint from {start:g}", {**base, "lod": "footprint", **values},
+                  {**averaged, "share_faded": float(faded.mean())}, time.perf_counter() - begin)
 
 
 def rows(quick):
@@ -466,26 +485,30 @@ def rows(quick):
                                "vs_numpy_uv_texels_max": float(agreement.max()),
                                "vs_numpy_uv_texels_p99": float(np.percentile(agreement, 99)),
                                "numpy_footprint_seconds": numpy_seconds, "plain_seconds": plain}, seconds)
-                    if backend == "nodes" and variant == "off" and not branches:
-                        _write_picture(judge, rendered, resolution)
+        yield from sweep_rows(judge, base)
+        if PICTURE is not None:
+            write_picture(judge, camera, resolution, PICTURE)
         yield driver_row(plane, height, camera, resolution)
         for image in list(bpy.data.images):
             if image.filepath == path:
                 bpy.data.images.remove(image)
 
 
-PICTURE = None  # set to a path to save the scene's picture (the relief as mapped by the traced UV)
+PICTURE = None  # a path: rows() also saves the scene's picture there (PNG)
 
 
-def _write_picture(judge, rendered, resolution):
-    if PICTURE is None:
-        return
+def write_picture(judge, camera, resolution, path):
+    """The footprint-averaged picture (the relief's height at the traced UV), top to bottom: the
+    truth, no LOD, footprint LOD at its defaults (numpy mirrors of the node group)."""
     from ..pngio import write_png
 
     width, height = resolution
-    image = np.nan_to_num(picture(rendered)).reshape(height, width)
-    truth_mean = np.nan_to_num(judge.mean_truth).reshape(height, width)
-    write_png(PICTURE, np.repeat(np.concatenate([image, truth_mean], 0)[..., None], 3, -1))
+    strips = [judge.mean_truth]
+    for variant in ("off", "footprint"):
+        uv = numpy_trace(judge.samples, variant, lod_values(variant, camera, resolution))
+        strips.append(judge.samples.mean(picture(uv)))
+    image = np.concatenate([np.nan_to_num(strip).reshape(height, width) for strip in strips], 0)
+    write_png(path, np.repeat(image[..., None], 3, -1))
 
 
 # tables ---------------------------------------------------------------------------------------------
@@ -514,15 +537,24 @@ def readme_tables(report):
               "picture error p95 / p99 / max", "footprint-averaged picture error p95 / p99 / max",
               "render vs numpy mirror, texels max"]
     estimate = _find(report, "numpy", "footprint estimate")["metrics"]
-    driver = _find(report, "blender", "driver")
+    driver = _find(report, "blender", "driver")["metrics"]
     scene = markdown_table(
         ["footprint texels median / max", "pixels under 1 / over 4 texels", "node estimate / exact, min … max",
          "OSL (Cycles' differentials) / exact, min … max",
-         "driver ms per update (64 nodes)", "plain UV s"],
+         "scene update ms, 64 driven nodes / none", "plain UV s"],
         [[f'{figure(estimate["footprint_texels_median"])} / {figure(estimate["footprint_texels_max"])}',
           f'{100 * estimate["share_under_1_texel"]:.0f} % / {100 * estimate["share_over_4_texels"]:.0f} %',
           f'{figure(estimate["footprint_ratio_min"])} … {figure(estimate["footprint_ratio_max"])}',
           f'{figure(estimate["osl_footprint_ratio_min"])} … {figure(estimate["osl_footprint_ratio_max"])}',
-          figure(driver["metrics"]["driver_ms_per_update"]) if driver else "-",
+          f'{figure(driver["driven_ms_per_update"])} / {figure(driver["undriven_ms_per_update"])}',
           f'{_find(report, "nodes", "plain UV")["seconds"]:.3g}']])
-    return {"variants": markdown_table(header, lines), "scene": scene}
+    sweep = [[f'{r["params"][core.LOD_FOOTPRINT_START.name]:g} → {r["params"][core.LOD_FOOTPRINT_START.name] * 4:g}',
+              f'{100 * r["metrics"]["share_faded"]:.0f} %',
+              " / ".join(figure(r["metrics"][f"footprint_image_error_{k}"]) for k in ("p95", "p99", "max"))]
+             for r in report["rows"] if r["variant"].startswith("footprint from")]
+    truth = _find(report, "truth", "exact cast")["metrics"]
+    sweep.append(["truth's own error (half the supersamples)", "-",
+                  " / ".join(figure(truth[f"footprint_image_error_{k}"]) for k in ("p95", "p99", "max"))])
+    return {"variants": markdown_table(header, lines), "scene": scene,
+            "sweep": markdown_table(["fade over texels per pixel", "pixels faded", "footprint-averaged picture error "
+                                     "p95 / p99 / max"], sweep)}
