@@ -93,6 +93,14 @@ def test_node_group_footprint_lod_matches_numpy_and_follows_the_camera(tmp_path)
     _assert_matches_mirror("nodes after a lens change", lod.render_uv(resolution), rays, "footprint", values, "nodes")
     assert node.inputs[core.LOD_PIXEL_SIZE.name].default_value == pytest.approx(2 * math.tan(math.radians(12.5)) / 96)
 
+    # another scene camera: the driver reads whichever is active
+    other = bpy.data.objects.new("Other", bpy.data.cameras.new("Other"))
+    other.data.angle = math.radians(60.0)
+    bpy.context.scene.collection.objects.link(other)
+    bpy.context.scene.camera = other
+    bpy.context.view_layer.update()
+    assert node.inputs[core.LOD_PIXEL_SIZE.name].default_value == pytest.approx(2 * math.tan(math.radians(30.0)) / 96)
+
 
 @pytest.mark.osl
 def test_osl_footprint_lod_matches_numpy_from_cycles_derivatives(tmp_path):
