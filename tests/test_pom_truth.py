@@ -150,3 +150,24 @@ def test_displaced_plane_refuses_bad_options():
         displaced_plane(core.demo_height, mode="adaptive")
     with pytest.raises(ValueError, match="camera='fisheye'"):
         bench.framed_camera("fisheye", 45.0)
+
+
+@pytest.mark.numpy
+def test_a_wrapped_cast_repeats_the_relief_beyond_its_tile():
+    """``wrap``: the relief repeats every ``plane`` scene units over ``extent``; a grazing ray
+    shifted by one repeat meets the same relief one UV unit further, and inside the centre
+    tile the wrapped cast is the clamped one's wherever the ray stays in that tile."""
+    rng = np.random.default_rng(3)
+    origins = np.stack([rng.uniform(-0.9, 0.9, 200), rng.uniform(-0.9, 0.9, 200), np.full(200, 0.5)], -1)
+    direction = np.array([0.3, 0.9, -0.3]) / np.linalg.norm([0.3, 0.9, -0.3])
+    args = dict(depth=bench.DEPTH, wrap=True, extent=7 * bench.PLANE)
+    uv, hit = bench.cast_bilinear(SMALL.image, origins, direction, **args)
+    shifted, shifted_hit = bench.cast_bilinear(SMALL.image, origins + [2 * bench.PLANE, -bench.PLANE, 0.0],
+                                               direction, **args)
+    assert hit.all() and shifted_hit.all()
+    assert np.allclose(shifted - uv, [2.0, -1.0], atol=1e-9)
+    clamped, _ = bench.cast_bilinear(SMALL.image, origins, direction, depth=bench.DEPTH)
+    inside = (np.abs(uv - 0.5).max(-1) < 0.45) & (np.abs(origins[:, :2] / bench.PLANE).max(-1) < 0.45)
+    assert inside.sum() > 5 and np.allclose(uv[inside], clamped[inside], atol=1e-9)
+    # the rays do cross tile edges: the wrap is what the comparison above reads
+    assert (np.floor(uv) != np.floor(origins[:, :2] / bench.PLANE + 0.5)).any()
