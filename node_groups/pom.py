@@ -12,7 +12,8 @@ short at any step count.
 Build-time options (each change rebuilds the group in place, see :func:`ensure`):
 ``max_steps`` (stages), ``refinement`` + ``refine_steps``, ``depth_units`` ("UV" or
 "SCENE"), ``clamp_uv`` (silhouette alpha), ``shadow_steps`` (0 = no shadow nodes), ``lod``
-(``core.LOD_MODES``: off, by camera depth, or by texel footprint, see :func:`_footprint_fade`),
+(``core.LOD_MODES``: off, by camera depth, or by texel footprint, parallax and steps or the
+steps alone, see :func:`_footprint_fade`),
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
 UV map, as Blender's own nodes read an empty name) and the height source: a node
 group (Vector "UV") → (Float "Height") or an image with its interpolation.
@@ -225,7 +226,7 @@ def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="surface UV of the chosen UV map")
     for param in (core.DEPTH, core.REFERENCE, core.MIN_STEPS):
         add_param(tree, param)
-    if depth_units == "SCENE" or lod == "footprint":  # the footprint needs a UV unit's world length
+    if depth_units == "SCENE" or lod.startswith("footprint"):  # the footprint needs a UV unit's world length
         add_param(tree, core.TILE_U)
         add_param(tree, core.TILE_V)
     if shadow_steps:
@@ -235,7 +236,7 @@ def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
     if lod == "depth":
         add_param(tree, core.LOD_START)
         add_param(tree, core.LOD_LENGTH)
-    if lod == "footprint":
+    if lod.startswith("footprint"):
         for param in (core.LOD_TEXELS, core.LOD_FOOTPRINT_START, core.LOD_FOOTPRINT_LENGTH, core.LOD_PIXEL_SIZE):
             add_param(tree, param)
     if normal_scheme is not None:
@@ -628,12 +629,12 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     keep = None
     if lod == "depth":
         keep = 1.0 - _lod_fade(g, _camera_depth(g), core.LOD_START, core.LOD_LENGTH)
-    elif lod == "footprint":
+    elif lod.startswith("footprint"):
         keep = 1.0 - _footprint_fade(g, e, tile or _scene_tile(g, t, b))
-    if keep is not None:
+    if keep is not None and lod != "footprint steps":
         p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
-    if lod == "footprint":
+    if lod.startswith("footprint"):
         reads.step_keep = keep
 
     # search, refine, then what the hit shows
@@ -702,7 +703,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     options = dict(height=height.name, height_kind=type(height).__name__, max_steps=max_steps,
                    refinement=refinement, refine_steps=refine_steps if refinement in ("binary", "secant") else 0,
                    depth_units=depth_units, clamp_uv=bool(clamp_uv), shadow_steps=shadow_steps,
-                   lod=lod if lod == "footprint" else lod == "depth",
+                   lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
                    **({"stops": list(stops)} if stops else {}))

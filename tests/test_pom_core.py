@@ -234,7 +234,7 @@ def test_footprint_fade_scales_the_steps_down_to_one_and_keeps_the_plain_uv():
     view = view_at(75.0, count=60)
     fade = pom.lod_fade(pom.texel_footprint(np.linspace(0.5, 12, 60), view[:, 2], 0.0005, 1.0, 256), 1.0, 3.0)
     assert fade.min() == 0 and fade.max() == 1 and ((fade > 0) & (fade < 1)).any()
-    result = pom.trace(pom.demo_height, uv0, view, fade=fade, fade_steps=True, refinement="secant")
+    result = pom.trace(pom.demo_height, uv0, view, fade=fade, step_fade=fade, refinement="secant")
     far, near = fade == 1, fade == 0
     assert np.array_equal(result.uv[far], uv0[far]) and (result.steps[far] == 1).all()
     # one step from the top still finds the plain surface's height (f is linear without parallax)
@@ -247,5 +247,18 @@ def test_footprint_fade_scales_the_steps_down_to_one_and_keeps_the_plain_uv():
 def test_lod_modes_are_checked():
     assert [pom.check_lod(x) for x in (False, True, "off", "depth", "footprint")] == \
         ["off", "depth", "off", "depth", "footprint"]
-    with pytest.raises(ValueError, match="lod='texels': allowed are off, depth, footprint"):
+    with pytest.raises(ValueError, match="lod='texels': allowed are off, depth, footprint, footprint steps"):
         pom.check_lod("texels")
+
+
+def test_a_step_fade_alone_keeps_the_parallax():
+    uv0 = np.random.default_rng(8).random((40, 2)).astype(np.float32)
+    view = view_at(70.0, count=40)
+    step_fade = np.linspace(0, 1, 40).astype(np.float32)
+    result = pom.trace(pom.demo_height, uv0, view, step_fade=step_fade, refinement="secant")
+    full = pom.trace(pom.demo_height, uv0, view, refinement="secant")
+    assert result.steps[-1] == 1 and result.steps[0] == full.steps[0]
+    assert np.array_equal(result.uv[0], full.uv[0])
+    assert np.abs(result.uv[-1] - uv0[-1]).max() > 1e-3  # still offset: one step and the interpolation
+    with pytest.raises(ValueError, match="step_fade="):
+        pom.trace(pom.demo_height, uv0, view, step_fade=np.full(40, 2.0))

@@ -64,33 +64,34 @@ def test_footprint_lod_builds_only_what_it_needs():
     names = {s.name for s in footprint.interface.items_tree if s.in_out == "INPUT"}
     assert {"LOD Texels", "LOD Footprint Start", "LOD Footprint Length", "LOD Pixel Size", "Tile Size U"} <= names
     assert "LOD Start" not in names
-    with pytest.raises(ValueError, match="lod='mip': allowed are off, depth, footprint"):
+    with pytest.raises(ValueError, match="lod='mip': allowed are off, depth, footprint, footprint steps"):
         builder.ensure(height, name="bad", lod="mip")
     assert "bad" not in bpy.data.node_groups
 
 
-def test_node_group_footprint_lod_matches_numpy_and_follows_the_camera(tmp_path):
+@pytest.mark.parametrize("variant", ["footprint", "footprint steps"])
+def test_node_group_footprint_lod_matches_numpy_and_follows_the_camera(tmp_path, variant):
     plane, camera, height = _scene(tmp_path)
     values = _values(camera, RESOLUTION)
     # no refinement: the hit is the last linear step's, so the faded step count shows in the UV
-    node = lod.node_material(plane, height, "footprint", values, refinement="none")
+    node = lod.node_material(plane, height, variant, values, refinement="none")
     fcurve = node.id_data.animation_data.drivers[0]
     assert fcurve.driver.is_valid and fcurve.driver.is_simple_expression  # runs without Python scripts allowed
     rays = lod.Rays(camera, RESOLUTION)
     fade = _fade(rays, "nodes", values)[rays.covered]
     assert fade.min() == 0 and fade.max() == 1 and ((fade > 0) & (fade < 1)).mean() > 0.1
-    ok = _assert_matches_mirror("nodes", lod.render_uv(RESOLUTION), rays, "footprint", values, "nodes", "none")
+    ok = _assert_matches_mirror("nodes", lod.render_uv(RESOLUTION), rays, variant, values, "nodes", "none")
     far = rays.covered & (_fade(rays, "nodes", values) == 1) & ok
     assert far.sum() > 100
     assert node.inputs[core.LOD_PIXEL_SIZE.name].default_value == pytest.approx(builder.pixel_size(camera, bpy.context.scene))
 
     # the user changes the lens and the render size: the driver follows, the fade moves
-    node = lod.node_material(plane, height, "footprint", values)
+    node = lod.node_material(plane, height, variant, values)
     camera.data.angle = math.radians(25.0)
     resolution = (96, 48)
     render.configure(resolution=resolution)
     rays = lod.Rays(camera, resolution)
-    _assert_matches_mirror("nodes after a lens change", lod.render_uv(resolution), rays, "footprint", values, "nodes")
+    _assert_matches_mirror("nodes after a lens change", lod.render_uv(resolution), rays, variant, values, "nodes")
     assert node.inputs[core.LOD_PIXEL_SIZE.name].default_value == pytest.approx(2 * math.tan(math.radians(12.5)) / 96)
 
     # another scene camera: the driver reads whichever is active
@@ -103,11 +104,12 @@ def test_node_group_footprint_lod_matches_numpy_and_follows_the_camera(tmp_path)
 
 
 @pytest.mark.osl
-def test_osl_footprint_lod_matches_numpy_from_cycles_derivatives(tmp_path):
+@pytest.mark.parametrize("variant", ["footprint", "footprint steps"])
+def test_osl_footprint_lod_matches_numpy_from_cycles_derivatives(tmp_path, variant):
     plane, camera, height = _scene(tmp_path)
     values = _values(camera, RESOLUTION)
-    lod.osl_material(plane, height, "footprint", values, refinement="none")
+    lod.osl_material(plane, height, variant, values, refinement="none")
     rays = lod.Rays(camera, RESOLUTION)
     fade = _fade(rays, "osl", values)[rays.covered]
     assert fade.min() == 0 and fade.max() == 1 and ((fade > 0) & (fade < 1)).mean() > 0.1
-    _assert_matches_mirror("osl", lod.render_uv(RESOLUTION, osl=True), rays, "footprint", values, "osl", "none")
+    _assert_matches_mirror("osl", lod.render_uv(RESOLUTION, osl=True), rays, variant, values, "osl", "none")

@@ -12,7 +12,7 @@ Tracer: 32 linear steps (Min Steps 8) + 3 secant steps. Variants: ``off``; ``dep
 / Length at their defaults) and ``depth tuned`` (fading over the camera depths where the image's
 centre column goes from ``LOD Footprint Start`` to Start + Length texels per pixel: what an
 artist would set for this camera); ``footprint`` (the parameters' defaults, 1 → 4 texels per
-pixel). The node group gets its LOD Pixel Size from the scene camera by a driver
+pixel: the parallax and the step count fade) and ``footprint steps`` (the step count alone). The node group gets its LOD Pixel Size from the scene camera by a driver
 (``pom.drive_pixel_size``); the OSL script reads the UV's screen derivatives.
 
 Truth: :func:`.pom.cast_bilinear` (exact hits on the bilinear relief, float64), wrapped.
@@ -58,9 +58,10 @@ STEPS, MIN_STEPS, SECANT = 32, 8, 3
 SAMPLES, QUICK_SAMPLES = 64, 16  # of the timed renders
 REPEAT = 3
 SUPERSAMPLES_MIN, SUPERSAMPLES_MAX = 2, 8
-VARIANTS = ("off", "depth", "depth tuned", "footprint")
+VARIANTS = ("off", "depth", "depth tuned", "footprint", "footprint steps")
 SWEEP_STARTS = (1.0, 4.0, 16.0, 32.0)  # LOD Footprint Start of the numpy sweep (Length 3 × Start)
-OSL_LOD = {"off": 0, "depth": 1, "depth tuned": 1, "footprint": 2}
+BRANCHED = ("off", "footprint", "footprint steps")  # node variants also rendered with early-out branches
+OSL_LOD = {"off": 0, "depth": 1, "depth tuned": 1, "footprint": 2, "footprint steps": 3}
 DRIVEN_NODES = 64
 
 
@@ -216,7 +217,7 @@ def lod_values(variant, camera, resolution):
     if variant == "depth tuned":
         start, length = tuned_depth(camera, resolution)
         return {core.LOD_START.name: start, core.LOD_LENGTH.name: length}
-    if variant == "footprint":
+    if variant.startswith("footprint"):
         return {core.LOD_TEXELS.name: float(TEXELS), core.LOD_FOOTPRINT_START.name: core.LOD_FOOTPRINT_START.default,
                 core.LOD_FOOTPRINT_LENGTH.name: core.LOD_FOOTPRINT_LENGTH.default}
     return {}
@@ -227,16 +228,16 @@ def numpy_trace(rays, variant, values, *, backend="nodes", refinement="secant"):
     chooses how the footprint is measured. Returns traced UVs (n, 2) (NaN where not covered)."""
     image = relief()
     sel = rays.covered
-    fade, fade_steps = None, False
+    fade = step_fade = None
     if variant.startswith("depth"):
         fade = core.lod_fade(rays.zdepth[sel], values[core.LOD_START.name], values[core.LOD_LENGTH.name])
-    elif variant == "footprint":
+    elif variant.startswith("footprint"):
         texels = (cycles_footprint(rays) if backend == "osl" else node_footprint(rays))[sel]
-        fade = core.lod_fade(texels, values[core.LOD_FOOTPRINT_START.name], values[core.LOD_FOOTPRINT_LENGTH.name])
-        fade_steps = True
+        step_fade = core.lod_fade(texels, values[core.LOD_FOOTPRINT_START.name], values[core.LOD_FOOTPRINT_LENGTH.name])
+        fade = step_fade if variant == "footprint" else None
     result = core.trace(sampler(image), rays.uv[sel].astype(np.float32), rays.view[sel].astype(np.float32),
                         depth=DEPTH, min_steps=MIN_STEPS, max_steps=STEPS, refinement=refinement, refine_steps=SECANT,
-                        fade=fade, fade_steps=fade_steps)
+                        fade=fade, step_fade=step_fade)
     uv = np.full(rays.uv.shape, np.nan)
     uv[sel] = result.uv
     return uv
@@ -265,7 +266,7 @@ def node_material(plane, height, variant, values, *, branches=False, refinement=
     from ...node_groups import pom as builder
     from .pom import _early_out_material, _traced_material
 
-    lod = {"off": "off", "depth": "depth", "depth tuned": "depth", "footprint": "footprint"}[variant]
+    lod = "depth" if variant.startswith("depth") else variant
     stops = builder.early_out_stops(STEPS) if branches else ()
     group = builder.ensure(height, name=f"LOD bench {lod}{' branches' if branches else ''}", max_steps=STEPS,
                            refinement=refinement, refine_steps=SECANT, lod=lod, interpolation="Linear", stops=stops)
@@ -273,7 +274,7 @@ def node_material(plane, height, variant, values, *, branches=False, refinement=
     node = builder.node(tree, group)
     for key, value in {"Depth": DEPTH, "Min Steps": MIN_STEPS, **values}.items():
         node.inputs[key].default_value = value
-    if lod == "footprint":
+    if lod.startswith("footprint"):
         for key in (core.TILE_U.name, core.TILE_V.name):
             node.inputs[key].default_value = TILE
         import bpy
@@ -464,7 +465,7 @@ def rows(quick):
         for backend in ("nodes", "osl"):
             for variant in VARIANTS:
                 values = lod_values(variant, camera, resolution)
-                for branches in ((False, True) if backend == "nodes" and variant in ("off", "footprint") else (False,)):
+                for branches in ((False, True) if backend == "nodes" and variant in BRANCHED else (False,)):
                     if backend == "nodes":
                         node_material(plane, height, variant, values, branches=branches)
                     else:

@@ -108,7 +108,9 @@ TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="nor
                 osl="TexelV")
 PARAMS = (DEPTH, REFERENCE, MIN_STEPS, STEPS, REFINE_STEPS, SHADOW_STEPS, TILE_U, TILE_V, SHARPNESS, LOD_START,
           LOD_LENGTH, LOD_TEXELS, LOD_FOOTPRINT_START, LOD_FOOTPRINT_LENGTH, LOD_PIXEL_SIZE, TEXEL_U, TEXEL_V)
-LOD_MODES = ("off", "depth", "footprint")  # no fade, by camera depth, by texels per pixel
+# no fade; the parallax by camera depth; the parallax and the step count by texels per pixel;
+# the step count alone by texels per pixel (the parallax kept)
+LOD_MODES = ("off", "depth", "footprint", "footprint steps")
 # The sidebar's depth: in UV units and at most one tile deep.
 UV_DEPTH = replace(DEPTH, max=1.0, unit="UV units")
 
@@ -275,7 +277,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None, fade_steps=False):
+          sample_cone=None, step_fade=None):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -283,8 +285,8 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     k for binary and secant; ``clamp_uv`` clamps every read to the tile and sets ``alpha``;
     ``light`` (N, 3) or (3,) tangent-space direction towards the light (any length) with
     ``shadow_steps`` > 0 samples and ``shadow_sharpness`` (per unit height) gives ``shadow``;
-    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs, and with
-    ``fade_steps`` (footprint LOD) the linear step count too (:func:`step_count`);
+    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs and
+    ``step_fade`` (N,) in 0..1 the linear step count (:func:`step_count`; footprint LOD);
     ``spare_stages`` "freeze" or "halve" (see the module docstring); ``search`` "linear" or
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
     :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring).
@@ -306,18 +308,14 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     refine_steps = check_count("refine_steps", refine_steps, MAX_REFINE)
     shadow_steps = check_count("shadow_steps", shadow_steps, MAX_SHADOW)
     shadow_sharpness = check_range("shadow_sharpness", shadow_sharpness, 0.0, MAX_SHARPNESS, "1 / height")
-    if fade is not None:
-        fade = np.asarray(fade, F)
-        if fade.shape != (len(uv),) or not ((fade >= 0) & (fade <= 1)).all():  # refuses NaN too
-            bad = fade[~((fade >= 0) & (fade <= 1))][:1] if fade.shape == (len(uv),) else fade.shape
-            raise ValueError(f"fade={bad!r}: allowed is one value 0 to 1 per pixel, shape ({len(uv)},)")
+    fade, step_fade = (_check_fade(name, value, len(uv)) for name, value in (("fade", fade), ("step_fade", step_fade)))
     uv0 = np.asarray(uv, F)
     view = np.asarray(view, F)
     ref = F(reference)
     p = parallax(view, depth, tile)
     if fade is not None:
         p = (p * (F(1) - np.asarray(fade, F))[:, None]).astype(F)
-    n = step_count(view[:, 2], min_steps, max_steps, fade if fade_steps else None)
+    n = step_count(view[:, 2], min_steps, max_steps, step_fade)
     delta = (F(1) / n).astype(F)
 
     def at(h):
@@ -381,6 +379,17 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
                              steps=shadow_steps, sharpness=shadow_sharpness, clamp_uv=clamp_uv)
     return Trace(uv=uv_hit, height=hit, depth=((ref - hit) * F(depth)).astype(F), shadow=shadow,
                  alpha=alpha, steps=n.astype(np.int32))
+
+
+def _check_fade(name, fade, count):
+    """``fade`` as float32 (count,) in 0..1, or None; ``ValueError`` naming ``name`` otherwise."""
+    if fade is None:
+        return None
+    fade = np.asarray(fade, F)
+    if fade.shape != (count,) or not ((fade >= 0) & (fade <= 1)).all():  # refuses NaN too
+        bad = fade[~((fade >= 0) & (fade <= 1))][:1] if fade.shape == (count,) else fade.shape
+        raise ValueError(f"{name}={bad!r}: allowed is one value 0 to 1 per pixel, shape ({count},)")
+    return fade
 
 
 def _cone_search(cone_at, h, f, p, delta, height, stages):
