@@ -28,7 +28,8 @@ Metrics over the pixels the plane covers fully:
   the node group and the OSL script by the golden tests), so the figure has no sampling noise;
   ``vs_numpy_uv_texels_max`` says how far the Cycles render is from that mirror at the pixel
   centres.
-- ``seconds``: Cycles at ``SAMPLES`` samples (``QUICK_SAMPLES`` with ``--quick``), the median of ``REPEAT`` renders; rows
+- ``seconds``: Cycles at ``SAMPLES`` samples (``QUICK_SAMPLES`` with ``--quick``), the best of
+  ``REPEAT`` renders timed in rounds (every material once a round, after a warm-up round); rows
   ``plain UV`` (no tracing) and the node group's early-out branches (``pom.early_out_shader``:
   the only way a node graph skips the stages a faded ray does not need).
 The footprint the node group estimates against the exact one is a row (``footprint_ratio_*``),
@@ -55,7 +56,7 @@ CAMERA_HEIGHT = 1.5     # scene units above the plane
 PITCH_DEG = 15.0        # the camera looks this far below the horizon
 FOV_DEG = 40.0          # across the image
 STEPS, MIN_STEPS, SECANT = 32, 8, 3
-SAMPLES, QUICK_SAMPLES = 64, 16  # of the timed renders
+SAMPLES, QUICK_SAMPLES = 32, 16  # of the timed renders
 REPEAT = 3
 SUPERSAMPLES_MIN, SUPERSAMPLES_MAX = 2, 8
 VARIANTS = ("off", "depth", "depth tuned", "footprint", "footprint steps")
@@ -308,9 +309,10 @@ def osl_material(plane, height, variant, values, *, refinement="secant"):
 def plain_material(plane):
     from .. import render
 
-    _, tree, emission = render.emission_material("plain UV", obj=plane)
+    material, tree, emission = render.emission_material("plain UV", obj=plane)
     uv = tree.nodes.new("ShaderNodeUVMap")
     tree.links.new(uv.outputs["UV"], emission.inputs["Color"])
+    return material
 
 
 # metrics --------------------------------------------------------------------------------------------
@@ -369,12 +371,22 @@ def render_uv(resolution, *, osl=False):
     return np.where((result.alpha.reshape(-1) > 0.5)[:, None], uv, np.nan)
 
 
-def render_seconds(resolution, repeat, samples, *, osl=False):
+def timed_in_rounds(plane, built, resolution, repeat, samples):
+    """{(variant, backend): seconds}: the best of ``repeat`` renders of each material of ``built``
+    ((backend, variant, osl, material, …) tuples) at ``samples`` samples, in rounds (each once a
+    round, the first round a warm-up), so that a load on the machine weighs on all alike."""
     from .. import render
 
-    seconds, _ = timed(lambda: render.render(resolution=resolution, osl=osl, exact=False, samples=samples),
-                       repeat=repeat, warmup=1)
-    return seconds
+    best = {}
+    for round_ in range(repeat + 1):
+        for backend, name, osl, material, *_ in built:
+            plane.data.materials.clear()
+            plane.data.materials.append(material)
+            start = time.perf_counter()
+            render.render(resolution=resolution, osl=osl, exact=False, samples=samples)
+            if round_:
+                best[name, backend] = min(best.get((name, backend), float("inf")), time.perf_counter() - start)
+    return best
 
 
 def driver_row(plane, height, camera, resolution):
@@ -459,9 +471,7 @@ def rows(quick):
                    "footprint_texels_max": float(fp_exact[ok].max()),
                    "share_under_1_texel": float((fp_exact[ok] < 1).mean()),
                    "share_over_4_texels": float((fp_exact[ok] > 4).mean())}, 0.0)
-        plain_material(plane)
-        plain = render_seconds(resolution, repeat, samples)
-        yield row("nodes", "plain UV", base, {}, plain)
+        built = [("nodes", "plain UV", False, plain_material(plane), base, {})]
         for backend in ("nodes", "osl"):
             for variant in VARIANTS:
                 values = lod_values(variant, camera, resolution)
@@ -477,15 +487,15 @@ def rows(quick):
                     agreement = np.linalg.norm(rendered[both] - mirror[both], axis=-1) * TEXELS
                     start = time.perf_counter()
                     averaged = judge.averaged(numpy_trace(judge.samples, variant, values, backend=backend))
-                    numpy_seconds = time.perf_counter() - start
-                    seconds = render_seconds(resolution, repeat, samples, osl=osl)
-                    name = variant + (" branches" if branches else "")
-                    params = {**base, "lod": variant, **values, "branches": branches}
-                    yield row(backend, name, params,
-                              {**judge.per_sample(rendered), **averaged,
-                               "vs_numpy_uv_texels_max": float(agreement.max()),
-                               "vs_numpy_uv_texels_p99": float(np.percentile(agreement, 99)),
-                               "numpy_footprint_seconds": numpy_seconds, "plain_seconds": plain}, seconds)
+                    measured = {**judge.per_sample(rendered), **averaged,
+                                "vs_numpy_uv_texels_max": float(agreement.max()),
+                                "vs_numpy_uv_texels_p99": float(np.percentile(agreement, 99)),
+                                "numpy_footprint_seconds": time.perf_counter() - start}
+                    built.append((backend, variant + (" branches" if branches else ""), osl, plane.active_material,
+                                  {**base, "lod": variant, **values, "branches": branches}, measured))
+        best = timed_in_rounds(plane, built, resolution, repeat, samples)
+        for backend, name, _, _, params, measured in built:
+            yield row(backend, name, {**params, "timing": f"best of {repeat}, in rounds"}, measured, best[name, backend])
         yield from sweep_rows(judge, base)
         if PICTURE is not None:
             write_picture(judge, camera, resolution, PICTURE)
