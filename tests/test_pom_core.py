@@ -243,3 +243,51 @@ def test_searched_counts_the_stages_before_the_hit():
         h = np.where(moving, np.maximum(h - delta, np.float32(0)), h).astype(np.float32)
     assert np.array_equal(h, result.height)
     assert above[m > 0].all() and (f(result.height) <= 0).all()
+
+
+def test_texel_footprint_counts_texels_per_pixel_along_the_view():
+    # a pixel 0.001 wide at depth 1, seen at depth 10 under view z 0.5: 0.02 scene units along
+    # the surface; a UV unit of 2 scene units holds 64 texels, so a texel is 1/32 scene units
+    texels = pom.texel_footprint(np.array([10.0, 20.0]), np.array([0.5, 0.5]), 0.001, 2.0, 64)
+    assert texels == pytest.approx([0.64, 1.28], rel=1e-6)
+    assert pom.texel_footprint([1.0], [-0.3], 1.0, 1.0, 1)[0] == pytest.approx(1 / pom.Z_MIN)  # clamped slant
+    # Cycles' derivatives: one radius across the view, stretched by the same slant
+    across = np.array([[0.01, 0.0], [0.0, 0.02]])
+    assert pom.uv_footprint(across, across[::-1], [0.5, 0.25], 64) == pytest.approx([2.56, 5.12], rel=1e-6)
+
+
+def test_footprint_fade_scales_the_steps_down_to_one_and_keeps_the_plain_uv():
+    assert pom.step_count([0.0, 0.0, 0.0], 8, 32, fade=np.array([0.0, 0.5, 1.0])).tolist() == [32, 16, 1]
+    assert pom.step_count([1.0], 8, 32, fade=np.array([0.97])).tolist() == [1]  # at least one step
+    uv0 = np.random.default_rng(7).random((60, 2)).astype(np.float32)
+    view = view_at(75.0, count=60)
+    fade = pom.lod_fade(pom.texel_footprint(np.linspace(0.5, 12, 60), view[:, 2], 0.0005, 1.0, 256), 1.0, 3.0)
+    assert fade.min() == 0 and fade.max() == 1 and ((fade > 0) & (fade < 1)).any()
+    result = pom.trace(pom.demo_height, uv0, view, fade=fade, step_fade=fade, refinement="secant")
+    far, near = fade == 1, fade == 0
+    assert np.array_equal(result.uv[far], uv0[far]) and (result.steps[far] == 1).all()
+    # one step from the top still finds the plain surface's height (f is linear without parallax)
+    assert result.height[far] == pytest.approx(pom.demo_height(uv0[far]), abs=1e-6)
+    full = pom.trace(pom.demo_height, uv0, view, refinement="secant")
+    assert np.array_equal(result.uv[near], full.uv[near])
+    assert (result.steps <= full.steps).all() and (result.steps[fade > 0.1] < full.steps[fade > 0.1]).all()
+
+
+def test_lod_modes_are_checked():
+    assert [pom.check_lod(x) for x in (False, True, "off", "depth", "footprint")] == \
+        ["off", "depth", "off", "depth", "footprint"]
+    with pytest.raises(ValueError, match="lod='texels': allowed are off, depth, footprint, footprint steps"):
+        pom.check_lod("texels")
+
+
+def test_a_step_fade_alone_keeps_the_parallax():
+    uv0 = np.random.default_rng(8).random((40, 2)).astype(np.float32)
+    view = view_at(70.0, count=40)
+    step_fade = np.linspace(0, 1, 40).astype(np.float32)
+    result = pom.trace(pom.demo_height, uv0, view, step_fade=step_fade, refinement="secant")
+    full = pom.trace(pom.demo_height, uv0, view, refinement="secant")
+    assert result.steps[-1] == 1 and result.steps[0] == full.steps[0]
+    assert np.array_equal(result.uv[0], full.uv[0])
+    assert np.abs(result.uv[-1] - uv0[-1]).max() > 1e-3  # still offset: one step and the interpolation
+    with pytest.raises(ValueError, match="step_fade="):
+        pom.trace(pom.demo_height, uv0, view, step_fade=np.full(40, 2.0))

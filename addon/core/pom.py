@@ -89,12 +89,28 @@ LOD_START = Param("LOD Start", 20.0, 0.0, 1e9, unit="scene units",
                   description="camera depth where the tracing starts fading to the plain surface UV", osl="LODStart")
 LOD_LENGTH = Param("LOD Length", 10.0, 1e-6, 1e9, unit="scene units",
                    description="camera depth over which the fade runs", osl="LODLength")
+LOD_TEXELS = Param("LOD Texels", 256.0, 1.0, 65536.0, unit="texels per UV unit",
+                   description="footprint LOD: the relief's texels along one UV unit (its image's width)",
+                   osl="LODTexels")
+LOD_FOOTPRINT_START = Param("LOD Footprint Start", 1.0, 0.0, 1e6, unit="texels per pixel",
+                            description="footprint LOD: where the tracing starts fading to the plain surface UV",
+                            osl="LODFootprintStart")
+LOD_FOOTPRINT_LENGTH = Param("LOD Footprint Length", 3.0, 1e-6, 1e6, unit="texels per pixel",
+                             description="footprint LOD: the footprint range over which the fade runs",
+                             osl="LODFootprintLength")
+# 2·tan(fov/2) / pixels across: a 50 mm lens on a 36 mm sensor at 1920 pixels (the OSL script
+# reads the footprint from its UV derivatives instead); driven from the scene camera (node_groups.pom)
+LOD_PIXEL_SIZE = Param("LOD Pixel Size", 0.72 / 1920, 1e-9, 10.0, unit="scene units per unit of camera depth",
+                       description="footprint LOD: a pixel's width at camera depth 1 (perspective camera)")
 TEXEL_U = Param("Texel U", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along U",
                 osl="TexelU")
 TEXEL_V = Param("Texel V", 1 / 256, 1e-6, 1.0, unit="UV units", description="normal: neighbour distance along V",
                 osl="TexelV")
 PARAMS = (DEPTH, REFERENCE, MIN_STEPS, STEPS, REFINE_STEPS, SHADOW_STEPS, TILE_U, TILE_V, SHARPNESS, LOD_START,
-          LOD_LENGTH, TEXEL_U, TEXEL_V)
+          LOD_LENGTH, LOD_TEXELS, LOD_FOOTPRINT_START, LOD_FOOTPRINT_LENGTH, LOD_PIXEL_SIZE, TEXEL_U, TEXEL_V)
+# no fade; the parallax by camera depth; the parallax and the step count by texels per pixel;
+# the step count alone by texels per pixel (the parallax kept)
+LOD_MODES = ("off", "depth", "footprint", "footprint steps")
 # The sidebar's depth: in UV units and at most one tile deep.
 UV_DEPTH = replace(DEPTH, max=1.0, unit="UV units")
 
@@ -179,11 +195,15 @@ class Trace:
     searched: np.ndarray = None
 
 
-def step_count(view_z, min_steps, max_steps):
-    """Linear steps for a (clamped) tangent-space view z: many at grazing views, few head-on."""
+def step_count(view_z, min_steps, max_steps, fade=None):
+    """Linear steps for a (clamped) tangent-space view z: many at grazing views, few head-on;
+    with ``fade`` (N,) 0..1 (footprint LOD) scaled by ``1 - fade``, rounded, at least 1."""
     z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
     n = np.floor(F(min_steps - max_steps) * z + F(max_steps + 0.5))
-    return np.clip(n, min_steps, max_steps).astype(F)
+    n = np.clip(n, min_steps, max_steps).astype(F)
+    if fade is not None:
+        n = np.maximum(np.floor(n * (F(1) - np.asarray(fade, F)) + F(0.5)), F(1)).astype(F)
+    return n
 
 
 def parallax(direction, depth, tile=(1.0, 1.0)):
@@ -203,6 +223,50 @@ def lod_fade(distance, start, length):
     return np.clip((np.asarray(distance, F) - F(start)) / F(max(length, 1e-6)), 0, 1).astype(F)
 
 
+def check_lod(lod):
+    """The LOD mode of ``lod``: ``False``/``True`` stand for "off"/"depth" (``LOD_MODES``)."""
+    if lod is False or lod is None:
+        return "off"
+    if lod is True:
+        return "depth"
+    if lod not in LOD_MODES:
+        raise ValueError(f"lod={lod!r}: allowed are {', '.join(LOD_MODES)}")
+    return lod
+
+
+def texel_footprint(zdepth, view_z, pixel_size, tile_length, texels):
+    """Texels of the relief one pixel covers along its footprint's long axis (N,), as the node
+    group estimates it: the pixel's width at the camera depth, ``zdepth · pixel_size`` (scene
+    units), stretched by the slant ``1 / max(view_z, Z_MIN)``, over the world length of one texel
+    ``tile_length / texels``.
+
+    ``zdepth`` (N,) camera depth (scene units); ``view_z`` (N,) tangent-space view z;
+    ``pixel_size`` (:data:`LOD_PIXEL_SIZE`); ``tile_length`` (N,) or scalar, world length of one UV
+    unit (the shorter of U and V); ``texels`` per UV unit (:data:`LOD_TEXELS`). The OSL script
+    measures it from the UV's screen derivatives (:func:`uv_footprint`).
+    """
+    z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
+    world = (np.asarray(zdepth, F) * F(pixel_size) / z).astype(F)
+    return (world / np.asarray(tile_length, F) * F(texels)).astype(F)
+
+
+def uv_footprint(duv_dx, duv_dy, view_z, texels):
+    """Texels per pixel along the footprint's long axis (N,) from the UV's screen derivatives
+    (N, 2) each, as the OSL script reads them (``Dx(UV)``, ``Dy(UV)``): the longer of the two,
+    stretched by the slant ``1 / max(view_z, Z_MIN)``, times ``texels`` per UV unit.
+
+    Why the slant: Cycles keeps a ray's differential as one radius (a cone; "compact
+    differentials" since Cycles 3.0, kernel/util/differential.h) and spreads it as two
+    orthogonal vectors of that length in the surface plane, so its ``Dx(UV)`` and ``Dy(UV)``
+    are the footprint across the view, the same on every slant; the footprint along the view
+    is that over the slant, as in :func:`texel_footprint`.
+    """
+    dx = np.sqrt((np.asarray(duv_dx, F) ** 2).sum(-1))
+    dy = np.sqrt((np.asarray(duv_dy, F) ** 2).sum(-1))
+    z = np.maximum(np.asarray(view_z, F), F(Z_MIN))
+    return (np.maximum(dx, dy) / z * F(texels)).astype(F)
+
+
 def _clamp01(uv):
     return np.minimum(np.maximum(uv, F(0)), F(1))
 
@@ -216,7 +280,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None):
+          sample_cone=None, step_fade=None):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -224,7 +288,8 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     k for binary and secant; ``clamp_uv`` clamps every read to the tile and sets ``alpha``;
     ``light`` (N, 3) or (3,) tangent-space direction towards the light (any length) with
     ``shadow_steps`` > 0 samples and ``shadow_sharpness`` (per unit height) gives ``shadow``;
-    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs;
+    ``fade`` (N,) in 0..1 (see :func:`lod_fade`) scales the parallax down to plain UVs and
+    ``step_fade`` (N,) in 0..1 the linear step count (:func:`step_count`; footprint LOD);
     ``spare_stages`` "freeze" or "halve" (see the module docstring); ``search`` "linear" or
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
     :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring).
@@ -246,18 +311,14 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     refine_steps = check_count("refine_steps", refine_steps, MAX_REFINE)
     shadow_steps = check_count("shadow_steps", shadow_steps, MAX_SHADOW)
     shadow_sharpness = check_range("shadow_sharpness", shadow_sharpness, 0.0, MAX_SHARPNESS, "1 / height")
-    if fade is not None:
-        fade = np.asarray(fade, F)
-        if fade.shape != (len(uv),) or not ((fade >= 0) & (fade <= 1)).all():  # refuses NaN too
-            bad = fade[~((fade >= 0) & (fade <= 1))][:1] if fade.shape == (len(uv),) else fade.shape
-            raise ValueError(f"fade={bad!r}: allowed is one value 0 to 1 per pixel, shape ({len(uv)},)")
+    fade, step_fade = (_check_fade(name, value, len(uv)) for name, value in (("fade", fade), ("step_fade", step_fade)))
     uv0 = np.asarray(uv, F)
     view = np.asarray(view, F)
     ref = F(reference)
     p = parallax(view, depth, tile)
     if fade is not None:
         p = (p * (F(1) - np.asarray(fade, F))[:, None]).astype(F)
-    n = step_count(view[:, 2], min_steps, max_steps)
+    n = step_count(view[:, 2], min_steps, max_steps, step_fade)
     delta = (F(1) / n).astype(F)
 
     def at(h):
@@ -323,6 +384,17 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
                              steps=shadow_steps, sharpness=shadow_sharpness, clamp_uv=clamp_uv)
     return Trace(uv=uv_hit, height=hit, depth=((ref - hit) * F(depth)).astype(F), shadow=shadow,
                  alpha=alpha, steps=n.astype(np.int32), searched=searched)
+
+
+def _check_fade(name, fade, count):
+    """``fade`` as float32 (count,) in 0..1, or None; ``ValueError`` naming ``name`` otherwise."""
+    if fade is None:
+        return None
+    fade = np.asarray(fade, F)
+    if fade.shape != (count,) or not ((fade >= 0) & (fade <= 1)).all():  # refuses NaN too
+        bad = fade[~((fade >= 0) & (fade <= 1))][:1] if fade.shape == (count,) else fade.shape
+        raise ValueError(f"{name}={bad!r}: allowed is one value 0 to 1 per pixel, shape ({count},)")
+    return fade
 
 
 def _cone_search(cone_at, h, f, p, delta, height, stages):
