@@ -51,16 +51,25 @@ def osl_texture_flip_v():
     return bpy.app.version < (5, 0, 0)
 
 
-def cycles_early_out():
-    """Whether materials get Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
-    of a tracer) beside EEVEE's one chain.
+# the largest tracer Cycles' SVM before 5.2 fits as an early-out tree (compat.cycles_early_out)
+EARLY_OUT_STEPS_BEFORE_5_2 = 32
 
-    Measured: 5.3 compiles every tree Bumpkit builds; 4.2 runs out of SVM stack space ("shader
-    too big") on the larger ones (the brick wall's step tracer, the cone search), and a shader
-    over the stack renders wrong. Between them untested, so they get the one chain: slower, the
-    same image.
+
+def cycles_early_out(steps, shadow_steps):
+    """Whether a material gets Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
+    of a tracer) beside EEVEE's one chain, for a tracer of ``steps`` stages (linear or cone
+    steps, the exact brick's cell steps) and ``shadow_steps`` self-shadow samples (0: none).
+
+    Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
+    one (black, "out of SVM stack space" on stderr). Measured on every bpy from 4.2 to 5.3 (the
+    figures: docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree Bumpkit builds
+    fits; before, the stack need grows with the stages and the shadow samples, and the tree holds
+    a shadow per stop, so there it is built only without self-shadow and up to
+    ``EARLY_OUT_STEPS_BEFORE_5_2`` stages. The rest get the one chain: slower, the same image.
     """
-    return bpy.app.version >= (5, 3, 0)
+    if bpy.app.version >= (5, 2, 0):
+        return True
+    return shadow_steps == 0 and steps <= EARLY_OUT_STEPS_BEFORE_5_2
 
 
 def blend_relative_path_options():

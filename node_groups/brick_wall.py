@@ -80,7 +80,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     the ray meets the brick planes exactly, ``cell_steps`` pieces at most, default
     :func:`exact_cell_steps`; Bevel 0, the procedural height only: no ``dspatch`` height,
     ``height_source`` or ``bake_size``). ``early_out`` (either tracer, where
-    ``compat.cycles_early_out``): Cycles renders a tree of
+    ``compat.cycles_early_out`` allows it): Cycles renders a tree of
     Mix Shaders that stops after the stage where the ray hits (see :func:`_early_out`), EEVEE the
     one chain of all stages (each engine has its own Material Output); ``False``: one chain for
     both.
@@ -139,12 +139,14 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         from .brick_trace import ensure as ensure_exact_group
 
         steps = exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps
-        stops = early_out_stops(steps, camera_rays_only) if early_out and compat.cycles_early_out() else ()
+        early_out = early_out and compat.cycles_early_out(steps, shadow_steps if self_shadow else 0)
+        stops = early_out_stops(steps, camera_rays_only) if early_out else ()
         tracer = ensure_exact_group(height, name=f"{name} Tracing", cell_steps=steps,
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
                                     values=brick_values, stops=stops)
     else:
-        stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out and compat.cycles_early_out() else ()
+        early_out = early_out and compat.cycles_early_out(max_steps, shadow_steps if self_shadow else 0)
+        stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out else ()
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                                   refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,
                                   normal_scheme=normal_scheme, uv_map=uv_map, search=search, stops=stops)

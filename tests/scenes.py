@@ -42,12 +42,16 @@ def material_outputs(material):
     return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
 
 
-def builds_one_chain_only(build):
-    """Where this Blender gets no early-out tree (``compat.cycles_early_out``): True, after
-    checking that ``build()``'s material has the one Material Output of the one chain."""
+def early_out_self_shadow(build, steps, shadow_steps):
+    """Whether an early-out test of a tracer of ``steps`` stages runs with ``shadow_steps``
+    self-shadow samples: where this Blender builds the early-out tree with them
+    (``compat.cycles_early_out``); else it runs without, after checking that ``build()`` (with
+    self-shadow) makes the one Material Output of the one chain. Every Blender builds the
+    tree without self-shadow for the tests' tracers (at most 32 stages)."""
     from bumpkit.addon import compat
 
-    if compat.cycles_early_out():
-        return False
+    assert compat.cycles_early_out(steps, 0)
+    if compat.cycles_early_out(steps, shadow_steps):
+        return True
     assert list(material_outputs(build())) == ["ALL"]
-    return True
+    return False

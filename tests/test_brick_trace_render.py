@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 
 from bumpkit import render
-from bumpkit.addon import compat
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import brick_trace
 from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
-from scenes import builds_one_chain_only, material_outputs, sunlit_wall
+from scenes import early_out_self_shadow, material_outputs, sunlit_wall
 
 VALUES = dict(bricks_x=4, bricks_y=8, mortar=0.125, bevel=0.0, tilt=0.3, height_variance=0.2, seed=4)
 DEPTH = 0.05
@@ -76,10 +75,7 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
     stage = chain("One More", cell_steps=exact_cell_steps(0.03, {}) + 1) - exact
     branches = len(early_out_stops(exact_cell_steps(0.03, {}))) + 1
-    if compat.cycles_early_out():
-        assert 0 < early_out - exact < branches * stage, (exact, early_out, stage)
-    else:  # this Blender gets the one chain
-        assert early_out == exact
+    assert 0 < early_out - exact < branches * stage, (exact, early_out, stage)
     for options, message in (({"bevel": 0.01}, "tracing='exact': bevel=0.01: the exact tracer allows only 0"),
                              ({"bake_size": 512}, "tracing='exact': it traces the procedural brick only"),
                              ({"tracing": "cones"}, "tracing='cones': allowed are 'steps', 'exact'"),
@@ -178,15 +174,15 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     """Cycles' output is a tree of Mix Shaders, one per stop, its factor the stop's "Go" (stop 0:
     the hit in the piece the ray enters, before any stage); EEVEE's is the one chain. Rays that
     hit in every branch (stages 1 … past the last stop) render the same pixels as the one chain
-    of all stages (early_out=False), self-shadow included."""
+    of all stages (early_out=False), self-shadow included where this Blender builds the tree
+    with it (``scenes.early_out_self_shadow``)."""
     view_deg, steps = 70.0, 8
     deep = dict(bricks_x=8, bricks_y=16, mortar=0.25, tilt=0.6, height_variance=0.6, mortar_depth=0.9, seed=4)
     options = dict(depth=DEPTH, tracing="exact", cell_steps=steps, self_shadow=True, shadow_steps=3, **deep)
     stops = early_out_stops(steps)
     assert stops == (0, 1, 2, 3) and early_out_stops(steps, camera_rays_only=True) == (0, 1, 2)
     plane = sunlit_wall(view_deg)
-    if builds_one_chain_only(lambda: brick_wall_material("Wall", obj=plane, **options)):
-        return
+    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options), steps, 3)
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

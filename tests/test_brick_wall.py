@@ -16,7 +16,7 @@ from bumpkit.node_groups.brick import ensure as brick_group
 from bumpkit.node_groups.brick_wall import brick_wall_material
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
-from scenes import builds_one_chain_only, material_outputs, sunlit_wall
+from scenes import early_out_self_shadow, material_outputs, sunlit_wall
 
 VALUES = dict(bricks_x=4, bricks_y=8, mortar=0.125, bevel=1 / 512, tilt=0.2, seed=4)
 
@@ -216,8 +216,7 @@ def test_step_tracer_stops_early_in_cycles_and_renders_the_one_chain_image():
     options = dict(depth=0.08, tracing="steps", min_steps=4, max_steps=16, self_shadow=True, shadow_steps=3,
                    bricks_x=6, bricks_y=12, mortar=0.2, bevel=0.1, tilt=0.5, height_variance=0.5, mortar_depth=0.9)
     plane = sunlit_wall(70.0)
-    if builds_one_chain_only(lambda: brick_wall_material("Wall", obj=plane, **options)):
-        return
+    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options), 16, 3)
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Cycles' early-out branches of the tracer's search (pom.early_out_shader) in the Parallax and
-Roughened materials: they exist, and they render the image of the one chain of every stage."""
+Roughened materials: they exist where ``compat.cycles_early_out`` allows them, and they render
+the image of the one chain of every stage."""
 
 import bpy
 import numpy as np
@@ -9,18 +10,16 @@ import pytest
 from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.addon import generators as gen
+from bumpkit.addon.generators.materials import SHADOW_SAMPLES
 from bumpkit.node_groups import pom
+from scenes import material_outputs
 
 VALUES = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
 
 
-def _outputs(material):
-    return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
-
-
 def _branch_factors(material):
     """The "Go k" factors of the Mix Shaders down Cycles' output, and the shader at the bottom."""
-    outputs = _outputs(material)
+    outputs = material_outputs(material)
     assert sorted(outputs) == ["CYCLES", "EEVEE"]
     shader, factors = outputs["CYCLES"].inputs["Surface"].links[0].from_node, []
     while shader.bl_idname == "ShaderNodeMixShader":
@@ -43,25 +42,28 @@ def _height_image(size=32):
 
 @pytest.mark.parametrize("search", ["linear", "cone"])
 def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
-    """With self-shadow, silhouette and secant, either search (linear: the demo relief; cone: a
-    height image's cone map): the branches (Cycles' output) against the chain alone (EEVEE's
-    output made the only one); rays hit before the first stop, between stops and after the last
-    (the Go flags as AOVs), so every branch is rendered."""
+    """With silhouette and secant, and self-shadow where this Blender builds the branches with it
+    (without, after checking that it builds one chain), either search (linear: the demo relief;
+    cone: a height image's cone map): the branches (Cycles' output) against the chain alone
+    (EEVEE's output made the only one); rays hit before the first stop, between stops and after
+    the last (the Go flags as AOVs), so every branch is rendered."""
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     render.world_color((0.2, 0.2, 0.22))
     values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
+    assert compat.cycles_early_out(VALUES["Max Steps"], 0)  # every Blender
+    if not compat.cycles_early_out(VALUES["Max Steps"], SHADOW_SAMPLES):
+        material, _ = gen.apply([plane], "parallax", values, backend="NODES", light=light)
+        assert list(material_outputs(material)) == ["ALL"]
+        values = {**values, "Shadows": False}
     material, problems = gen.apply([plane], "parallax", values, backend="NODES", light=light)
     assert problems == []
-    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
-        assert list(_outputs(material)) == ["ALL"]
-        return
     stops = pom.early_out_stops(16)
     assert stops == (4, 6, 8, 10)
     factors, last = _branch_factors(material)
     assert factors == [f"Go {k}" for k in stops]
-    assert last == _outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
+    assert last == material_outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
     branches = render.render(resolution=(48, 48)).combined
 
     tree = material.node_tree
@@ -76,8 +78,8 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
     assert going[0].min() == 0.0 and going[-1].max() == 1.0  # some stop at the first stop, some go on past the last
     assert ((going[0] == 1.0) & (going[-1] == 0.0)).any()  # some stop between them
 
-    tree.nodes.remove(_outputs(material)["CYCLES"])
-    _outputs(material)["EEVEE"].target = "ALL"
+    tree.nodes.remove(material_outputs(material)["CYCLES"])
+    material_outputs(material)["EEVEE"].target = "ALL"
     chain = render.render(resolution=(48, 48)).combined
     assert chain[..., :3].max() > 0.05
     difference = np.abs(branches - chain).max(-1)
@@ -88,10 +90,32 @@ def test_roughened_has_the_branches(addon):
     plane = render.uv_plane(size=2.0)
     material, problems = gen.apply([plane], "roughened", {"Max Steps": 8, "Patch Size": "9"}, backend="NODES")
     assert problems == []
-    if not compat.cycles_early_out():
-        assert list(_outputs(material)) == ["ALL"]
-        return
     assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
+
+
+def test_the_largest_tree_the_gate_allows_compiles_and_renders_the_one_chain_image(addon, capfd):
+    """The heaviest Roughened material that gets the branches on this Blender
+    (``compat.cycles_early_out``: the most stages of 32, 64 and 128, self-shadow where allowed,
+    33² patches, secant) fits Cycles' SVM stack (a shader over it compiles empty, renders black
+    and says "out of SVM stack space") and renders the one chain's image."""
+    steps = max(n for n in (32, 64, 128) if compat.cycles_early_out(n, 0))
+    values = {"Max Steps": steps, "Patch Size": "33", "Refinement": "secant",
+              "Shadows": compat.cycles_early_out(steps, SHADOW_SAMPLES)}
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
+    light = render.sun((0.9, 0.2, -0.3), strength=3.0)
+    material, problems = gen.apply([plane], "roughened", values, backend="NODES", light=light)
+    assert problems == []
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(steps)]
+    capfd.readouterr()
+    branches = render.render(resolution=(24, 24)).combined
+    assert "out of SVM stack space" not in capfd.readouterr().err
+    material.node_tree.nodes.remove(material_outputs(material)["CYCLES"])
+    material_outputs(material)["EEVEE"].target = "ALL"
+    chain = render.render(resolution=(24, 24)).combined
+    assert chain[..., :3].max() > 0.05
+    difference = np.abs(branches - chain).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
 
 
 @pytest.mark.parametrize("stops, message", [

@@ -213,6 +213,7 @@ def _validate_pattern(values, backend):
 
 SHADOWS = Param("Shadows", False, 0, 1, description="darken where the relief itself hides the light (pick a Light)",
                 socket_type="NodeSocketBool")
+SHADOW_SAMPLES = 16  # the self-shadow samples of Shadows on
 # The presets at the scale of the objects of a new file (the node groups and the benches keep
 # the preset's cells): a 2 m cube face spans 0.25 UV, so the rivets' 4 cells per UV unit, times
 # 4, put 4 × 4 rivets of about 30 cm on each face (a cell of 39 × 20 cm on a UV sphere of radius 1 m).
@@ -282,13 +283,14 @@ def _traced_material(material, height, values, light, *, texel_image=None, texel
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
     search, source = values.get("Search", "linear"), height
-    stops = pom.early_out_stops(int(values["Max Steps"])) if compat.cycles_early_out() else ()
+    early_out = compat.cycles_early_out(int(values["Max Steps"]), SHADOW_SAMPLES if shadows else 0)
+    stops = pom.early_out_stops(int(values["Max Steps"])) if early_out else ()
     if search == "cone":  # a height image's cone map, baked here and cached (pom.cone_map_image)
         source = pom.cone_map_image(height, wrap=not clamp_uv, owner=material.name)
     group = pom.ensure(
         source, name=f"Bumpkit POM ({material.name})", max_steps=int(values["Max Steps"]),
         refinement=values["Refinement"], refine_steps=4, clamp_uv=clamp_uv,
-        shadow_steps=16 if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
+        shadow_steps=SHADOW_SAMPLES if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
         uv_map="", search=search, stops=stops)  # "": the object's active UV map, whatever its name
     pom.remove_stale_cone_maps(material.name, keep=source)
     tree = material.node_tree
@@ -347,7 +349,8 @@ def _traced_material_osl(material, image, values, light, *, demo_tiles=1, texel=
     tree.links.new(uv.outputs["UV"], node.inputs["UV"])
     settings = {"Depth": values["Depth"], "MaxSteps": int(values["Max Steps"]),
                 "Refinement": REFINEMENTS.index(values["Refinement"]), "RefineSteps": 4,
-                "ClampUV": int(bool(values.get("Silhouette", False))), "ShadowSteps": 16 if values["Shadows"] else 0,
+                "ClampUV": int(bool(values.get("Silhouette", False))),
+                "ShadowSteps": SHADOW_SAMPLES if values["Shadows"] else 0,
                 "NormalScheme": values["Normals"], "Interpolation": "linear"}
     for name, value in settings.items():
         node.inputs[name].default_value = value
