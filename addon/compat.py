@@ -51,25 +51,36 @@ def osl_texture_flip_v():
     return bpy.app.version < (5, 0, 0)
 
 
-# the largest tracer Cycles' SVM before 5.2 fits as an early-out tree (compat.cycles_early_out)
-EARLY_OUT_STEPS_BEFORE_5_2 = 32
+# the most self-shadow samples of a tracer whose early-out tree Cycles before 5.2 fits
+EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2 = 16
 
 
-def cycles_early_out(steps, shadow_steps):
+def cycles_early_out(shadow_steps):
     """Whether a material gets Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
-    of a tracer) beside EEVEE's one chain, for a tracer of ``steps`` stages (linear or cone
-    steps, the exact brick's cell steps) and ``shadow_steps`` self-shadow samples (0: none).
+    of a tracer) beside EEVEE's one chain, for a tracer with ``shadow_steps`` self-shadow
+    samples (0: none).
 
     Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
     one (black, "out of SVM stack space" on stderr). Measured on every bpy from 4.2 to 5.3 (the
     figures: docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree Bumpkit builds
-    fits; before, the stack need grows with the stages and the shadow samples, and the tree holds
-    a shadow per stop, so there it is built only without self-shadow and up to
-    ``EARLY_OUT_STEPS_BEFORE_5_2`` stages. The rest get the one chain: slower, the same image.
+    fits. Before, with the groups' Separate XYZ nodes read as dot products
+    (:func:`separate_xyz_holds_unread_outputs`), the tree needs 10 to 25 slots more than the one
+    chain, and the brick's self-shadow samples fill the stack (24 samples: the chain 252 slots,
+    the tree over 255), so there it is built up to ``EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2``
+    samples. The rest get the one chain: slower, the same image.
     """
     if bpy.app.version >= (5, 2, 0):
         return True
-    return shadow_steps == 0 and steps <= EARLY_OUT_STEPS_BEFORE_5_2
+    return shadow_steps <= EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2
+
+
+def separate_xyz_holds_unread_outputs():
+    """Whether Cycles' SVM gives every output of a Separate XYZ node a stack slot and keeps the
+    slot of an output that no node reads until the shader ends (a slot per unrolled stage that
+    reads one component). Measured: through 5.1 a loop of 128 stages that each read the x of a
+    Vector Math result runs out of the 255 slots (4.2: 45 slots at 16 stages, 141 at 64); with
+    a dot product by (1, 0, 0) instead it needs 13 at any length; from 5.2 either fits."""
+    return bpy.app.version < (5, 2, 0)
 
 
 def blend_relative_path_options():

@@ -42,16 +42,15 @@ def material_outputs(material):
     return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
 
 
-def early_out_self_shadow(build, steps, shadow_steps):
-    """Whether an early-out test of a tracer of ``steps`` stages runs with ``shadow_steps``
-    self-shadow samples: where this Blender builds the early-out tree with them
-    (``compat.cycles_early_out``); else it runs without, after checking that ``build()`` (with
-    self-shadow) makes the one Material Output of the one chain. Every Blender builds the
-    tree without self-shadow for the tests' tracers (at most 32 stages)."""
+def early_out_self_shadow(build, shadow_steps):
+    """Whether an early-out test runs with ``shadow_steps`` self-shadow samples: where this
+    Blender builds the early-out tree with them (``compat.cycles_early_out``); else it runs
+    without, after checking that ``build()`` (with self-shadow) makes the one Material Output
+    of the one chain."""
     from bumpkit.addon import compat
 
-    assert compat.cycles_early_out(steps, 0)
-    if compat.cycles_early_out(steps, shadow_steps):
+    assert compat.cycles_early_out(0)
+    if compat.cycles_early_out(shadow_steps):
         return True
     assert list(material_outputs(build())) == ["ALL"]
     return False

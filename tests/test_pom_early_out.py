@@ -52,8 +52,7 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     render.world_color((0.2, 0.2, 0.22))
     values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
-    assert compat.cycles_early_out(VALUES["Max Steps"], 0)  # every Blender
-    if not compat.cycles_early_out(VALUES["Max Steps"], SHADOW_SAMPLES):
+    if not compat.cycles_early_out(SHADOW_SAMPLES):
         material, _ = gen.apply([plane], "parallax", values, backend="NODES", light=light)
         assert list(material_outputs(material)) == ["ALL"]
         values = {**values, "Shadows": False}
@@ -93,29 +92,47 @@ def test_roughened_has_the_branches(addon):
     assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(8)]
 
 
-def test_the_largest_tree_the_gate_allows_compiles_and_renders_the_one_chain_image(addon, capfd):
-    """The heaviest Roughened material that gets the branches on this Blender
-    (``compat.cycles_early_out``: the most stages of 32, 64 and 128, self-shadow where allowed,
-    33² patches, secant) fits Cycles' SVM stack (a shader over it compiles empty, renders black
-    and says "out of SVM stack space") and renders the one chain's image."""
-    steps = max(n for n in (32, 64, 128) if compat.cycles_early_out(n, 0))
-    values = {"Max Steps": steps, "Patch Size": "33", "Refinement": "secant",
-              "Shadows": compat.cycles_early_out(steps, SHADOW_SAMPLES)}
+def _renders_the_one_chain_image(material, capfd, resolution=(24, 24)):
+    """Cycles compiles ``material``'s early-out tree (a shader over the SVM stack compiles empty,
+    renders black and says "out of SVM stack space") and renders the image of its one chain."""
+    capfd.readouterr()
+    branches = render.render(resolution=resolution).combined
+    assert "out of SVM stack space" not in "".join(capfd.readouterr())  # logged to stdout or stderr
+    material.node_tree.nodes.remove(material_outputs(material)["CYCLES"])
+    material_outputs(material)["EEVEE"].target = "ALL"
+    chain = render.render(resolution=resolution).combined
+    assert chain[..., :3].max() > 0.05
+    difference = np.abs(branches - chain).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+
+
+def test_the_heaviest_heightmap_tracer_fits_cycles_stack_with_its_branches(addon, capfd):
+    """Roughened at the sidebar's most: 128 stages, 33² patches, secant, self-shadow (where
+    this Blender builds the branches with it), which before 5.2 fits only with the groups'
+    Separate XYZ read as dot products (compat.separate_xyz_holds_unread_outputs)."""
+    values = {"Max Steps": 128, "Patch Size": "33", "Refinement": "secant",
+              "Shadows": compat.cycles_early_out(SHADOW_SAMPLES)}
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     material, problems = gen.apply([plane], "roughened", values, backend="NODES", light=light)
     assert problems == []
-    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(steps)]
-    capfd.readouterr()
-    branches = render.render(resolution=(24, 24)).combined
-    assert "out of SVM stack space" not in capfd.readouterr().err
-    material.node_tree.nodes.remove(material_outputs(material)["CYCLES"])
-    material_outputs(material)["EEVEE"].target = "ALL"
-    chain = render.render(resolution=(24, 24)).combined
-    assert chain[..., :3].max() > 0.05
-    difference = np.abs(branches - chain).max(-1)
-    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(128)]
+    _renders_the_one_chain_image(material, capfd)
+
+
+def test_the_most_shadow_samples_the_gate_allows_fit_cycles_stack(addon, capfd):
+    """The brick wall (exact tracer) with the most self-shadow samples of 8, 16, 24, 32 and 64
+    that get the branches on this Blender (``compat.cycles_early_out``) compiles them and
+    renders the one chain's image."""
+    samples = max(n for n in (8, 16, 24, 32, 64) if compat.cycles_early_out(n))
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=50.0)
+    light = render.sun((0.3, -0.4, -1.0), strength=3.0)
+    material, problems = gen.apply([plane], "brick_wall", {"Shadow Steps": samples}, light=light)
+    assert problems == []
+    assert sorted(material_outputs(material)) == ["CYCLES", "EEVEE"]
+    _renders_the_one_chain_image(material, capfd)
 
 
 @pytest.mark.parametrize("stops, message", [
