@@ -51,36 +51,34 @@ def osl_texture_flip_v():
     return bpy.app.version < (5, 0, 0)
 
 
-# the most self-shadow samples of a tracer whose early-out tree Cycles before 5.2 fits
-EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2 = 16
+# The tracers whose early-out trees were measured apart: the heightmap tracer (node_groups/pom.py)
+# reading an image or a small height group, the same tracer reading the procedural brick (the
+# brick wall's step tracer), the exact brick tracer (node_groups/brick_trace.py).
+EARLY_OUT_TRACERS = ("heightmap", "brick steps", "exact brick")
+EARLY_OUT_STEPS_BEFORE_5_2 = 32  # the most stages of a heightmap tracer's tree before 5.2
 
 
-def cycles_early_out(shadow_steps):
+def cycles_early_out(tracer, steps, shadow_steps):
     """Whether a material gets Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
-    of a tracer) beside EEVEE's one chain, for a tracer with ``shadow_steps`` self-shadow
-    samples (0: none).
+    of a tracer) beside EEVEE's one chain: for ``tracer`` (one of ``EARLY_OUT_TRACERS``) with
+    ``steps`` stages and ``shadow_steps`` self-shadow samples (0: none).
 
     Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
-    one (black, "out of SVM stack space" on stderr). Measured on every bpy from 4.2 to 5.3 (the
-    figures: docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree Bumpkit builds
-    fits. Before, with the groups' Separate XYZ nodes read as dot products
-    (:func:`separate_xyz_holds_unread_outputs`), the tree needs 10 to 25 slots more than the one
-    chain, and the brick's self-shadow samples fill the stack (24 samples: the chain 252 slots,
-    the tree over 255), so there it is built up to ``EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2``
-    samples. The rest get the one chain: slower, the same image.
+    one (black, "out of SVM stack space"). Measured on every bpy from 4.2 to 5.3 (the figures:
+    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits. Before, a tree
+    with self-shadow holds a shadow per stop and a heightmap tracer's tree grows by a slot per
+    stage, so there it is built without self-shadow only, for the heightmap tracer up to
+    ``EARLY_OUT_STEPS_BEFORE_5_2`` stages, for the exact brick at any cell count (its tree needs
+    what its chain needs), for the brick's step tracer never (its procedural height fills the
+    stack). The rest get the one chain: slower, the same image.
     """
+    if tracer not in EARLY_OUT_TRACERS:
+        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
     if bpy.app.version >= (5, 2, 0):
         return True
-    return shadow_steps <= EARLY_OUT_SHADOW_SAMPLES_BEFORE_5_2
-
-
-def separate_xyz_holds_unread_outputs():
-    """Whether Cycles' SVM gives every output of a Separate XYZ node a stack slot and keeps the
-    slot of an output that no node reads until the shader ends (a slot per unrolled stage that
-    reads one component). Measured: through 5.1 a loop of 128 stages that each read the x of a
-    Vector Math result runs out of the 255 slots (4.2: 45 slots at 16 stages, 141 at 64); with
-    a dot product by (1, 0, 0) instead it needs 13 at any length; from 5.2 either fits."""
-    return bpy.app.version < (5, 2, 0)
+    if shadow_steps > 0:
+        return False
+    return tracer == "exact brick" or (tracer == "heightmap" and steps <= EARLY_OUT_STEPS_BEFORE_5_2)
 
 
 def blend_relative_path_options():

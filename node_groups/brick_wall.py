@@ -139,13 +139,14 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         from .brick_trace import ensure as ensure_exact_group
 
         steps = exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps
-        early_out = early_out and compat.cycles_early_out(shadow_steps if self_shadow else 0)
+        early_out = early_out and compat.cycles_early_out("exact brick", steps, shadow_steps if self_shadow else 0)
         stops = early_out_stops(steps, camera_rays_only) if early_out else ()
         tracer = ensure_exact_group(height, name=f"{name} Tracing", cell_steps=steps,
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
                                     values=brick_values, stops=stops)
     else:
-        early_out = early_out and compat.cycles_early_out(shadow_steps if self_shadow else 0)
+        tracer_kind = "heightmap" if bake_size else "brick steps"  # a baked height: one texture read a step
+        early_out = early_out and compat.cycles_early_out(tracer_kind, max_steps, shadow_steps if self_shadow else 0)
         stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out else ()
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                                   refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,

@@ -42,15 +42,15 @@ def material_outputs(material):
     return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
 
 
-def early_out_self_shadow(build, shadow_steps):
-    """Whether an early-out test runs with ``shadow_steps`` self-shadow samples: where this
-    Blender builds the early-out tree with them (``compat.cycles_early_out``); else it runs
-    without, after checking that ``build()`` (with self-shadow) makes the one Material Output
-    of the one chain."""
+def early_out_self_shadow(build, tracer, steps, shadow_steps):
+    """How an early-out test of ``tracer`` (``compat.EARLY_OUT_TRACERS``) with ``steps``
+    stages runs on this Blender (``compat.cycles_early_out``): True, with ``shadow_steps``
+    self-shadow samples; False, without (it builds the tree only so); None, not at all (no tree
+    even without). Where the tree is not built with self-shadow, it first checks that
+    ``build()`` (with self-shadow) makes the one Material Output of the one chain."""
     from bumpkit.addon import compat
 
-    assert compat.cycles_early_out(0)
-    if compat.cycles_early_out(shadow_steps):
+    if compat.cycles_early_out(tracer, steps, shadow_steps):
         return True
     assert list(material_outputs(build())) == ["ALL"]
-    return False
+    return False if compat.cycles_early_out(tracer, steps, 0) else None

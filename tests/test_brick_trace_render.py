@@ -182,7 +182,8 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     stops = early_out_stops(steps)
     assert stops == (0, 1, 2, 3) and early_out_stops(steps, camera_rays_only=True) == (0, 1, 2)
     plane = sunlit_wall(view_deg)
-    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options), 3)
+    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options),
+                                                   "exact brick", steps, 3)
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

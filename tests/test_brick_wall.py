@@ -216,7 +216,10 @@ def test_step_tracer_stops_early_in_cycles_and_renders_the_one_chain_image():
     options = dict(depth=0.08, tracing="steps", min_steps=4, max_steps=16, self_shadow=True, shadow_steps=3,
                    bricks_x=6, bricks_y=12, mortar=0.2, bevel=0.1, tilt=0.5, height_variance=0.5, mortar_depth=0.9)
     plane = sunlit_wall(70.0)
-    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options), 3)
+    options["self_shadow"] = early_out_self_shadow(lambda: brick_wall_material("Wall", obj=plane, **options),
+                                                   "brick steps", 16, 3)
+    if options["self_shadow"] is None:  # this Blender builds the step tracer's one chain only
+        return
     images = {}
     for early_out in (True, False):
         material = brick_wall_material(f"Wall {early_out}", obj=plane, early_out=early_out, **options)

@@ -52,7 +52,7 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search):
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     render.world_color((0.2, 0.2, 0.22))
     values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
-    if not compat.cycles_early_out(SHADOW_SAMPLES):
+    if not compat.cycles_early_out("heightmap", VALUES["Max Steps"], SHADOW_SAMPLES):
         material, _ = gen.apply([plane], "parallax", values, backend="NODES", light=light)
         assert list(material_outputs(material)) == ["ALL"]
         values = {**values, "Shadows": False}
@@ -106,31 +106,32 @@ def _renders_the_one_chain_image(material, capfd, resolution=(24, 24)):
     assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
 
 
-def test_the_heaviest_heightmap_tracer_fits_cycles_stack_with_its_branches(addon, capfd):
-    """Roughened at the sidebar's most: 128 stages, 33² patches, secant, self-shadow (where
-    this Blender builds the branches with it), which before 5.2 fits only with the groups'
-    Separate XYZ read as dot products (compat.separate_xyz_holds_unread_outputs)."""
-    values = {"Max Steps": 128, "Patch Size": "33", "Refinement": "secant",
-              "Shadows": compat.cycles_early_out(SHADOW_SAMPLES)}
+def test_the_largest_heightmap_tree_the_gate_allows_fits_cycles_stack(addon, capfd):
+    """Roughened with the most stages of the sidebar's 32, 64 and 128 that get the branches on
+    this Blender (``compat.cycles_early_out``), self-shadow where they get them with it, 33²
+    patches and secant: Cycles compiles the branches and renders the one chain's image."""
+    steps = max(n for n in (32, 64, 128) if compat.cycles_early_out("heightmap", n, 0))
+    values = {"Max Steps": steps, "Patch Size": "33", "Refinement": "secant",
+              "Shadows": compat.cycles_early_out("heightmap", steps, SHADOW_SAMPLES)}
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     material, problems = gen.apply([plane], "roughened", values, backend="NODES", light=light)
     assert problems == []
-    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(128)]
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.early_out_stops(steps)]
     _renders_the_one_chain_image(material, capfd)
 
 
 def test_the_most_shadow_samples_the_gate_allows_fit_cycles_stack(addon, capfd):
-    """The brick wall (exact tracer) with the most self-shadow samples of 8, 16, 24, 32 and 64
-    that get the branches on this Blender (``compat.cycles_early_out``) compiles them and
-    renders the one chain's image."""
-    samples = max(n for n in (8, 16, 24, 32, 64) if compat.cycles_early_out(n))
+    """The sidebar's brick wall (the exact tracer) with the most self-shadow samples of 0, 8,
+    16, 24, 32 and 64 that get the branches on this Blender (``compat.cycles_early_out``)
+    compiles them and renders the one chain's image."""
+    samples = max(n for n in (0, 8, 16, 24, 32, 64) if compat.cycles_early_out("exact brick", 5, n))
     plane = render.uv_plane(size=2.0)
     render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=50.0)
     light = render.sun((0.3, -0.4, -1.0), strength=3.0)
     material, problems = gen.apply([plane], "brick_wall", {"Shadow Steps": samples}, light=light)
-    assert problems == []
+    assert problems == [] and material["bumpkit_note"].startswith("Tracing: exact bricks, 5 cell steps")
     assert sorted(material_outputs(material)) == ["CYCLES", "EEVEE"]
     _renders_the_one_chain_image(material, capfd)
 
@@ -145,3 +146,8 @@ def test_bad_stops_are_refused_before_anything_is_built(stops, message):
     with pytest.raises(ValueError, match=message):
         pom.ensure(name="Refused", max_steps=16, stops=stops, spare_stages=spare)
     assert "Refused" not in bpy.data.node_groups
+
+
+def test_the_gate_refuses_an_unknown_tracer():
+    with pytest.raises(ValueError, match=r"tracer='cones': allowed are 'heightmap', 'brick steps', 'exact brick'"):
+        compat.cycles_early_out("cones", 8, 0)

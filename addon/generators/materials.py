@@ -283,7 +283,7 @@ def _traced_material(material, height, values, light, *, texel_image=None, texel
     shadows = bool(values["Shadows"])
     clamp_uv = bool(values.get("Silhouette", False))
     search, source = values.get("Search", "linear"), height
-    early_out = compat.cycles_early_out(SHADOW_SAMPLES if shadows else 0)
+    early_out = compat.cycles_early_out("heightmap", int(values["Max Steps"]), SHADOW_SAMPLES if shadows else 0)
     stops = pom.early_out_stops(int(values["Max Steps"])) if early_out else ()
     if search == "cone":  # a height image's cone map, baked here and cached (pom.cone_map_image)
         source = pom.cone_map_image(height, wrap=not clamp_uv, owner=material.name)
