@@ -51,16 +51,34 @@ def osl_texture_flip_v():
     return bpy.app.version < (5, 0, 0)
 
 
-def cycles_early_out():
-    """Whether materials get Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
-    of a tracer) beside EEVEE's one chain.
+# The tracers whose early-out trees were measured apart: the heightmap tracer (node_groups/pom.py)
+# reading an image or a small height group, the same tracer reading the procedural brick (the
+# brick wall's step tracer), the exact brick tracer (node_groups/brick_trace.py).
+EARLY_OUT_TRACERS = ("heightmap", "brick steps", "exact brick")
+EARLY_OUT_STEPS_BEFORE_5_2 = 32  # the most stages of a heightmap tracer's tree before 5.2
 
-    Measured: 5.3 compiles every tree Bumpkit builds; 4.2 runs out of SVM stack space ("shader
-    too big") on the larger ones (the brick wall's step tracer, the cone search), and a shader
-    over the stack renders wrong. Between them untested, so they get the one chain: slower, the
-    same image.
+
+def cycles_early_out(tracer, steps, shadow_steps):
+    """Whether a material gets Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
+    of a tracer) beside EEVEE's one chain: for ``tracer`` (one of ``EARLY_OUT_TRACERS``) with
+    ``steps`` stages and ``shadow_steps`` self-shadow samples (0: none).
+
+    Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
+    one (black, "out of SVM stack space"). Measured on every bpy from 4.2 to 5.3 (the figures:
+    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits. Before, a tree
+    with self-shadow holds a shadow per stop and a heightmap tracer's tree grows by a slot per
+    stage, so there it is built without self-shadow only, for the heightmap tracer up to
+    ``EARLY_OUT_STEPS_BEFORE_5_2`` stages, for the exact brick at any cell count (its tree needs
+    what its chain needs), for the brick's step tracer never (its procedural height fills the
+    stack). The rest get the one chain: slower, the same image.
     """
-    return bpy.app.version >= (5, 3, 0)
+    if tracer not in EARLY_OUT_TRACERS:
+        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
+    if bpy.app.version >= (5, 2, 0):
+        return True
+    if shadow_steps > 0:
+        return False
+    return tracer == "exact brick" or (tracer == "heightmap" and steps <= EARLY_OUT_STEPS_BEFORE_5_2)
 
 
 def blend_relative_path_options():

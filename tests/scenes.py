@@ -42,12 +42,15 @@ def material_outputs(material):
     return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
 
 
-def builds_one_chain_only(build):
-    """Where this Blender gets no early-out tree (``compat.cycles_early_out``): True, after
-    checking that ``build()``'s material has the one Material Output of the one chain."""
+def early_out_self_shadow(build, tracer, steps, shadow_steps):
+    """How an early-out test of ``tracer`` (``compat.EARLY_OUT_TRACERS``) with ``steps``
+    stages runs on this Blender (``compat.cycles_early_out``): True, with ``shadow_steps``
+    self-shadow samples; False, without (it builds the tree only so); None, not at all (no tree
+    even without). Where the tree is not built with self-shadow, it first checks that
+    ``build()`` (with self-shadow) makes the one Material Output of the one chain."""
     from bumpkit.addon import compat
 
-    if compat.cycles_early_out():
-        return False
+    if compat.cycles_early_out(tracer, steps, shadow_steps):
+        return True
     assert list(material_outputs(build())) == ["ALL"]
-    return True
+    return False if compat.cycles_early_out(tracer, steps, 0) else None

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Cycles' early-out branches of the tracer's search (pom.early_out_shader) in the Parallax and
-Roughened materials: they exist, and they render the image of the one chain of every stage."""
+Roughened materials: they exist where ``compat.cycles_early_out`` allows them, and they render
+the image of the one chain of every stage."""
 
 import bpy
 import numpy as np
@@ -9,18 +10,16 @@ import pytest
 from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.addon import generators as gen
+from bumpkit.addon.generators.materials import SHADOW_SAMPLES
 from bumpkit.node_groups import pom
+from scenes import material_outputs
 
 VALUES = {"Max Steps": 16, "Refinement": "secant", "Shadows": True, "Silhouette": True, "Depth": 0.08}
 
 
-def _outputs(material):
-    return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
-
-
 def _branch_factors(material):
     """The "Go k" factors of the Mix Shaders down Cycles' output, and the shader at the bottom."""
-    outputs = _outputs(material)
+    outputs = material_outputs(material)
     assert sorted(outputs) == ["CYCLES", "EEVEE"]
     shader, factors = outputs["CYCLES"].inputs["Surface"].links[0].from_node, []
     while shader.bl_idname == "ShaderNodeMixShader":
@@ -41,13 +40,19 @@ def _height_image(size=32):
     return image
 
 
-@pytest.mark.parametrize("search, placement", [("linear", "four"), ("linear", "eight"), ("cone", "eight")])
+# the cone search's tree with eight stops needs more than Cycles' SVM stack before 5.2 (the
+# sidebar builds four stops; compat.cycles_early_out is measured for those)
+CONE_PLACEMENT = "eight" if bpy.app.version >= (5, 2, 0) else "four"
+
+
+@pytest.mark.parametrize("search, placement", [("linear", "four"), ("linear", "eight"), ("cone", CONE_PLACEMENT)])
 def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, placement, capfd, monkeypatch):
-    """With self-shadow, silhouette and secant, either search (linear: the demo relief; cone: a
-    height image's cone map): the branches (Cycles' output) against the chain alone (EEVEE's
-    output made the only one); rays hit before the first stop, between stops and after the last
-    (the Go flags as AOVs), so every branch is rendered. The materials' 4 stops and the 8 of
-    ``pom.hit_stops``: nine Principled BSDFs, 108 closures by Cycles' count, past its 64; a
+    """With silhouette and secant, and self-shadow where this Blender builds the branches with it
+    (without, after checking that it builds one chain), either search (linear: the demo relief;
+    cone: a height image's cone map): the branches (Cycles' output) against the chain alone
+    (EEVEE's output made the only one); rays hit before the first stop, between stops and after
+    the last (the Go flags as AOVs), so every branch is rendered. The materials' 4 stops and the 8
+    of ``pom.hit_stops``: nine Principled BSDFs, 108 closures by Cycles' count, past its 64; a
     shading point allocates only its branch's, and the SVM stack holds the tree."""
     if placement == "eight":
         eight = pom.hit_stops
@@ -57,21 +62,23 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, plac
     light = render.sun((0.9, 0.2, -0.3), strength=3.0)
     render.world_color((0.2, 0.2, 0.22))
     values = VALUES if search == "linear" else {**VALUES, "Search": "cone", "Height Image": _height_image()}
+    if not compat.cycles_early_out("heightmap", VALUES["Max Steps"], SHADOW_SAMPLES):
+        material, _ = gen.apply([plane], "parallax", values, backend="NODES", light=light)
+        assert list(material_outputs(material)) == ["ALL"]
+        values = {**values, "Shadows": False}
     material, problems = gen.apply([plane], "parallax", values, backend="NODES", light=light)
     assert problems == []
-    if not compat.cycles_early_out():  # this Blender gets the one chain (compat.cycles_early_out)
-        assert list(_outputs(material)) == ["ALL"]
-        return
     stops = pom.hit_stops(16, 4)
     assert stops == {"four": (2, 4, 6, 9), "eight": (1, 2, 4, 5, 6, 7, 8, 10)}[placement]
     factors, last = _branch_factors(material)
     assert factors == [f"Go {k}" for k in stops]
-    assert last == _outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
+    assert last == material_outputs(material)["EEVEE"].inputs["Surface"].links[0].from_node  # the chain's own BSDF
     capfd.readouterr()
     branches = render.render(resolution=(48, 48)).combined
     printed = "".join(capfd.readouterr())
     assert "stack" not in printed.lower(), printed  # Cycles' warning "out of SVM stack space"
-    assert ("closures exceeded: 108 > 64" in printed) == (placement == "eight")  # its count caps the allocation only
+    if bpy.app.version >= (5, 3, 0):  # older Cycles log warnings only at a raised log level (GLOG_v)
+        assert ("closures exceeded: 108 > 64" in printed) == (placement == "eight")  # its count caps the allocation only
 
     tree = material.node_tree
     tracer = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and f"Go {stops[0]}" in n.outputs)
@@ -87,8 +94,8 @@ def test_parallax_cycles_branches_render_the_one_chain_image(addon, search, plac
     assert (counts[1:-1] > 0).sum() >= len(stops) // 2 and counts[-1] > 0, counts  # branches between and the last
     assert counts[:2].sum() > 0, counts  # some pixels leave at the first or second stop
 
-    tree.nodes.remove(_outputs(material)["CYCLES"])
-    _outputs(material)["EEVEE"].target = "ALL"
+    tree.nodes.remove(material_outputs(material)["CYCLES"])
+    material_outputs(material)["EEVEE"].target = "ALL"
     chain = render.render(resolution=(48, 48)).combined
     assert chain[..., :3].max() > 0.05
     difference = np.abs(branches - chain).max(-1)
@@ -99,10 +106,51 @@ def test_roughened_has_the_branches(addon):
     plane = render.uv_plane(size=2.0)
     material, problems = gen.apply([plane], "roughened", {"Max Steps": 8, "Patch Size": "9"}, backend="NODES")
     assert problems == []
-    if not compat.cycles_early_out():
-        assert list(_outputs(material)) == ["ALL"]
-        return
     assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.hit_stops(8, 4)]
+
+
+def _renders_the_one_chain_image(material, capfd, resolution=(24, 24)):
+    """Cycles compiles ``material``'s early-out tree (a shader over the SVM stack compiles empty,
+    renders black and says "out of SVM stack space") and renders the image of its one chain."""
+    capfd.readouterr()
+    branches = render.render(resolution=resolution).combined
+    assert "out of SVM stack space" not in "".join(capfd.readouterr())  # logged to stdout or stderr
+    material.node_tree.nodes.remove(material_outputs(material)["CYCLES"])
+    material_outputs(material)["EEVEE"].target = "ALL"
+    chain = render.render(resolution=resolution).combined
+    assert chain[..., :3].max() > 0.05
+    difference = np.abs(branches - chain).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+
+
+def test_the_largest_heightmap_tree_the_gate_allows_fits_cycles_stack(addon, capfd):
+    """Roughened with the most stages of the sidebar's 32, 64 and 128 that get the branches on
+    this Blender (``compat.cycles_early_out``), self-shadow where they get them with it, 33²
+    patches and secant: Cycles compiles the branches and renders the one chain's image."""
+    steps = max(n for n in (32, 64, 128) if compat.cycles_early_out("heightmap", n, 0))
+    values = {"Max Steps": steps, "Patch Size": "33", "Refinement": "secant",
+              "Shadows": compat.cycles_early_out("heightmap", steps, SHADOW_SAMPLES)}
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(60.0, azimuth_deg=-90.0, distance=3.0, fov_deg=45.0)
+    light = render.sun((0.9, 0.2, -0.3), strength=3.0)
+    material, problems = gen.apply([plane], "roughened", values, backend="NODES", light=light)
+    assert problems == []
+    assert _branch_factors(material)[0] == [f"Go {k}" for k in pom.hit_stops(steps, 4)]
+    _renders_the_one_chain_image(material, capfd)
+
+
+def test_the_most_shadow_samples_the_gate_allows_fit_cycles_stack(addon, capfd):
+    """The sidebar's brick wall (the exact tracer) with the most self-shadow samples of 0, 8,
+    16, 24, 32 and 64 that get the branches on this Blender (``compat.cycles_early_out``)
+    compiles them and renders the one chain's image."""
+    samples = max(n for n in (0, 8, 16, 24, 32, 64) if compat.cycles_early_out("exact brick", 5, n))
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=50.0)
+    light = render.sun((0.3, -0.4, -1.0), strength=3.0)
+    material, problems = gen.apply([plane], "brick_wall", {"Shadow Steps": samples}, light=light)
+    assert problems == [] and material["bumpkit_note"].startswith("Tracing: exact bricks, 5 cell steps")
+    assert sorted(material_outputs(material)) == ["CYCLES", "EEVEE"]
+    _renders_the_one_chain_image(material, capfd)
 
 
 @pytest.mark.parametrize("stops, message", [
@@ -115,3 +163,8 @@ def test_bad_stops_are_refused_before_anything_is_built(stops, message):
     with pytest.raises(ValueError, match=message):
         pom.ensure(name="Refused", max_steps=16, stops=stops, spare_stages=spare)
     assert "Refused" not in bpy.data.node_groups
+
+
+def test_the_gate_refuses_an_unknown_tracer():
+    with pytest.raises(ValueError, match=r"tracer='cones': allowed are 'heightmap', 'brick steps', 'exact brick'"):
+        compat.cycles_early_out("cones", 8, 0)
