@@ -148,7 +148,8 @@ def test_every_split_of_a_patchmap_equals_the_whole_bake():
 
 
 @pytest.mark.slow  # an openjd process and a task process for each of the job's tasks
-@pytest.mark.parametrize("border, count, parts", [("wrap", "4x5", 3), ("zero", "1x1", 4)],
+# two parts each (three tasks with the merge): every split count's parts are checked in-process above
+@pytest.mark.parametrize("border, count, parts", [("wrap", "4x5", 2), ("zero", "1x1", 2)],
                          ids=["patch-rows", "cells-of-one-patch"])
 def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path, border, count, parts):
     options = ["--size", 17, "--count", count, "--seed", 11, "--roughness", 0.6, "--levels", "5,9",
