@@ -8,6 +8,7 @@ from bumpkit.addon import assets
 from bumpkit.addon.compat import new_material
 from bumpkit.addon.ui import add_menu
 from bumpkit.node_groups import catalog
+from conftest import bumpkit_cli
 from uilayout import Layout
 
 
@@ -34,7 +35,9 @@ def test_add_menu_lists_every_asset_by_catalog(addon):
 
 
 def test_library_file_holds_the_assets_in_their_catalogs(tmp_path):
-    blend = assets.build_library(tmp_path)
+    run = bumpkit_cli("build-assets", "--out", tmp_path)
+    blend = tmp_path / assets.BLEND_NAME
+    assert run.returncode == 0 and run.stdout == f"wrote {blend}\n", run.stderr
     catalogs = (tmp_path / "blender_assets.cats.txt").read_text()
     for path, uid in catalog.catalogs().items():
         assert f"{uid}:{path}:" in catalogs

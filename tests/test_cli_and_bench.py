@@ -84,16 +84,17 @@ for argv in json.loads(sys.argv[1]):
     except SystemExit as exit_:  # --help
         status = exit_.code
     report.append([status, sorted(sys.modules)])
+import bpy  # the control: what a command that loads Blender would show
+report.append([0, sorted(sys.modules)])
 print("BUMPKIT-MODULES " + json.dumps(report))
-if "bpy" in sys.modules:
-    from bumpkit.addon.compat import exit_bpy_module
-    exit_bpy_module(0)
+from bumpkit.addon.compat import exit_bpy_module
+exit_bpy_module(0)
 """
 
 
 def loaded_modules(*commands, timeout=300):
     """[(exit status, the set of modules loaded by then)] after each of ``commands`` (argument
-    lists), run in that order in one fresh process; and its stderr."""
+    lists), run in that order in one fresh process, then after an ``import bpy``; and its stderr."""
     run = subprocess.run([sys.executable, "-c", COMMANDS_IN_A_CHILD, json.dumps([list(map(str, c)) for c in commands])],
                          capture_output=True, text=True, timeout=timeout)
     lines = [line for line in run.stdout.splitlines() if line.startswith("BUMPKIT-MODULES ")]
@@ -104,16 +105,15 @@ def loaded_modules(*commands, timeout=300):
 @pytest.mark.slow  # a child process that loads bpy at the end
 def test_help_and_numpy_bakes_do_not_load_blender(tmp_path):
     """bpy costs seconds and hundreds of MB: only the commands that need Blender load it."""
-    (help_, patchmap, normals, assets), stderr = loaded_modules(
+    (help_, patchmap, normals, control), stderr = loaded_modules(
         ["--help"],
         ["bake-patchmap", "--size", 9, "--normals", tmp_path / "n.exr", "--out", tmp_path / "p.exr"],
-        ["bake-normals", tmp_path / "p.exr", "--out", tmp_path / "normals.exr"],
-        ["build-assets", "--out", tmp_path / "assets"])  # this one needs it
+        ["bake-normals", tmp_path / "p.exr", "--out", tmp_path / "normals.exr"])
     assert help_[0] == 0 and "bpy" not in help_[1]
     assert patchmap[0] == 0, stderr
     assert "bpy" not in patchmap[1] and "OpenEXR" in patchmap[1]
     assert normals[0] == 0 and "bpy" not in normals[1], stderr
-    assert assets[0] == 0 and "bpy" in assets[1], stderr
+    assert "bpy" in control[1]  # the report would show a loaded Blender (build-assets: test_assets.py)
 
 
 def one_line_error(run):
