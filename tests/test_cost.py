@@ -42,8 +42,7 @@ def test_baked_height_is_reused_rebaked_on_change_and_never_takes_a_users_image(
 
 
 def test_bake_matches_the_procedural_height_within_the_bake_resolution():
-    rows = {r["variant"]: r["metrics"] for r in cost.bake_rows((1024,))}
-    bake = rows["bake 1024"]
+    bake = next(cost.bake_rows((1024,)))["metrics"]  # the brick bake's row (the demo bake's comes next)
     # the bilinear read smooths the hard mortar edge over one bake texel (a quarter of a texel of
     # the 256² reference map); elsewhere the baked height is the procedure's. The sidebar's brick
     # (24 × 60 per tile) has a joint only 1.7 bake texels wide, so more than 1 % of the points lie

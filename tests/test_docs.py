@@ -10,6 +10,8 @@ import pytest
 import bumpkit
 from bumpkit.addon import bench, docs, generators
 
+pytestmark = pytest.mark.numpy  # text and reports only: no Blender file (see conftest)
+
 
 def _texts():
     return {path.relative_to(docs.ROOT).as_posix(): path.read_text(encoding="utf-8") for path in docs.documents()}
@@ -21,6 +23,7 @@ def test_the_documents_are_the_readme_and_every_docs_chapter():
     assert "docs/benchmarks.md" in names and "docs/sidebar.md" in names
 
 
+@pytest.mark.blender  # registers the extension, whose generators have option tables
 def test_generated_tables_are_current():
     bumpkit.register()
     try:
