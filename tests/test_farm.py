@@ -3,6 +3,7 @@
 (openjd-cli), a failing task that fails alone and completes on a rerun, a split patchmap bake
 equal to the single-process bake (bands of patch rows and cells of one patch), the time limit of a task, and refused input."""
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -147,18 +148,40 @@ def test_every_split_of_a_patchmap_equals_the_whole_bake():
     assert pm.parts_for(pm.make_layout(size=8193), 2**24) == 8  # 8193² is just over 4 · 2^24 texels: 8 cells
 
 
-@pytest.mark.slow  # an openjd process and a task process for each of the job's tasks
-# two parts each (three tasks with the merge): every split count's parts are checked in-process above
-@pytest.mark.parametrize("border, count, parts", [("wrap", "4x5", 2), ("zero", "1x1", 2)],
-                         ids=["patch-rows", "cells-of-one-patch"])
-def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path, border, count, parts):
+def run_in_this_process(bundle):
+    """Every task of ``bundle`` run here, step by step: its ``python -m bumpkit`` arguments with the
+    job parameters' defaults (paths in the bundle) and the task's parameter put in, as ``openjd run``
+    puts them in for a task's own process."""
+    document = yaml.safe_load((bundle / "template.yaml").read_text())
+    values = {f"Param.{p['name']}": str(bundle / p["default"]) if p["type"] == "PATH" else str(p["default"])
+              for p in document["parameterDefinitions"]}
+    for step in document["steps"]:
+        (task,) = step.get("parameterSpace", {}).get("taskParameterDefinitions", [{"name": "-", "range": "0-0"}])
+        first, last = map(int, task["range"].split("-"))
+        for value in range(first, last + 1):
+            filled = {**values, f"Task.Param.{task['name']}": str(value)}
+            args = [re.sub(r"\{\{(\S+?)\}\}", lambda name: filled[name[1]], arg)
+                    for arg in step["script"]["actions"]["onRun"]["args"]]
+            assert args[:2] == ["-m", "bumpkit"]
+            run = bumpkit_cli(*args[2:])
+            assert run.returncode == 0, (step["name"], value, run.stderr)
+
+
+# The cells' job runs through openjd, slow: an openjd process and a task process for each task;
+# the patch rows' job runs the same task commands in this process.
+@pytest.mark.parametrize("border, count, parts, runner", [
+    pytest.param("wrap", "4x5", 3, "here", id="patch-rows"),
+    pytest.param("zero", "1x1", 2, "openjd", id="cells-of-one-patch", marks=pytest.mark.slow)])
+def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path, border, count, parts, runner):
     options = ["--size", 17, "--count", count, "--seed", 11, "--roughness", 0.6, "--levels", "5,9",
                "--border", border]
     bundle = tmp_path / "job"
     status, stdout, stderr = farm("bake-patchmap", *options, "--out", "map.exr", "--normals", "map_n.exr",
-                                  "--parts", parts, "--bundle", bundle, "--run-local")
+                                  "--parts", parts, "--bundle", bundle, *(["--run-local"] if runner == "openjd" else []))
     assert status == 0, stderr
     assert f"Bake ({parts} tasks), Merge (1 tasks)" in stdout
+    if runner == "here":
+        run_in_this_process(bundle)
     single = tmp_path / "single"
     single.mkdir()
     single_bake = bumpkit_cli("bake-patchmap", *options, "--out", single / "map.exr", "--normals", single / "map_n.exr")
