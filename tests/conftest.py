@@ -164,6 +164,9 @@ def _calls_render(module, function):
 _being_read = set()
 
 
+_read = set()  # every module file rendering_functions has parsed
+
+
 @functools.cache
 def rendering_functions(path, package=""):
     """Names of the functions in a module that call a render function, directly, through other
@@ -171,6 +174,7 @@ def rendering_functions(path, package=""):
     if path in _being_read:  # an import cycle: what the first reading finds
         return frozenset()
     _being_read.add(path)
+    _read.add(path)
     import_nodes, calls = _imports_and_calls(ast.parse(Path(path).read_text(), filename=str(path)))
     imports = _bumpkit_imports(import_nodes, package)
     called, rendering = {}, set()
@@ -193,13 +197,40 @@ def rendering_functions(path, package=""):
     return frozenset(rendering)
 
 
-def pytest_collection_modifyitems(items):
+def _file_stamp(path):
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None
+    return [stat.st_mtime_ns, stat.st_size]
+
+
+RENDERING_CACHE = "bumpkit/rendering-functions"
+
+
+def rendering_functions_of(config, paths):
+    """{test module path: its rendering functions}, from pytest's cache while no module file that
+    was read for them has changed (the parse is most of the collection's own time)."""
+    cache = getattr(config, "cache", None)  # none with -p no:cacheprovider
+    stored = cache.get(RENDERING_CACHE, None) if cache else None
+    if (stored and sorted(stored["rendering"]) == sorted(paths)
+            and all(_file_stamp(path) == stamp for path, stamp in stored["stamps"].items())):
+        return {path: frozenset(functions) for path, functions in stored["rendering"].items()}
+    rendering = {path: rendering_functions(path) for path in paths}
+    if cache:
+        cache.set(RENDERING_CACHE, {"stamps": {path: _file_stamp(path) for path in sorted(_read)},
+                                    "rendering": {path: sorted(functions) for path, functions in rendering.items()}})
+    return rendering
+
+
+def pytest_collection_modifyitems(config, items):
     """Mark render the tests that call a render function (seen in the source) and the tests of
     both engines; osl and eevee the tests whose name or parameters say so. The check in
     fresh_file catches what these miss."""
+    rendering = rendering_functions_of(config, {str(item.path) for item in items})
     for item in items:
         function = getattr(item, "originalname", item.name)
-        if "engine" in getattr(item, "fixturenames", ()) or function in rendering_functions(str(item.path)):
+        if "engine" in getattr(item, "fixturenames", ()) or function in rendering[str(item.path)]:
             item.add_marker(pytest.mark.render)
         for backend in ("osl", "eevee"):  # test_osl_matches_numpy, test_x[eevee], test_y[osl-cycles]
             if backend in item.name.lower():
