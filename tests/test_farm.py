@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """``bumpkit farm``: OpenJD job bundles written, validated and run with the local runner
 (openjd-cli), a failing task that fails alone and completes on a rerun, a split patchmap bake
-equal to the single-process bake (bands of patch rows and cells of one patch), the time limit of a task, and refused input."""
+equal to the single-process bake (bands of patch rows, their tasks run in this process, and cells
+of one patch, through openjd), the time limit of a task, and refused input."""
 
 import re
 import subprocess
@@ -176,8 +177,9 @@ def test_split_patchmap_bake_equals_the_single_process_bake_bit_for_bit(tmp_path
     options = ["--size", 17, "--count", count, "--seed", 11, "--roughness", 0.6, "--levels", "5,9",
                "--border", border]
     bundle = tmp_path / "job"
+    run_local = ["--run-local"] if runner == "openjd" else []
     status, stdout, stderr = farm("bake-patchmap", *options, "--out", "map.exr", "--normals", "map_n.exr",
-                                  "--parts", parts, "--bundle", bundle, *(["--run-local"] if runner == "openjd" else []))
+                                  "--parts", parts, "--bundle", bundle, *run_local)
     assert status == 0, stderr
     assert f"Bake ({parts} tasks), Merge (1 tasks)" in stdout
     if runner == "here":
