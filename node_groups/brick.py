@@ -39,7 +39,12 @@ def cells(g, u, v, cx, cy):
     """Listing 4 (``core.brick.brick_cells``): the position in the cell (fx, fy) and the brick id."""
     x = u - g.floor(u)
     y = v - g.floor(v)
-    big_x, big_y = x * cx, y * cy
+    return cells_of_tile(g, x * cx, y * cy, cx)[:3]
+
+
+def cells_of_tile(g, big_x, big_y, cx):
+    """:func:`cells` from the tile position in cell units (``big_x``, ``big_y``: x·Bricks X,
+    y·Bricks Y): (fx, fy, brick id, row, row parity, column before the wrap)."""
     row = g.floor(big_y)
     fy = big_y - row
     parity = row - g.floor(row * 0.5) * 2.0
@@ -48,7 +53,7 @@ def cells(g, u, v, cx, cy):
     fx = shifted - column
     n = g.math("CEIL", cx)
     col = column - n * g.greater(column, n - 0.5)
-    return fx, fy, row * n + col
+    return fx, fy, row * n + col, row, parity, column
 
 
 def mortar_shares(g, mortar, equal, cx, cy):
@@ -62,6 +67,15 @@ def random_slopes(g, brick_id, seed):
     r0, a = _white_noise(g, g.combine(brick_id, seed, 0.0))
     a_rgb = g.separate(a)
     return r0, a_rgb[1] * 2.0 - 1.0, a_rgb[2] * 2.0 - 1.0
+
+
+def brick_color(g, brick_id, mask, not_mask, seed, variance, brick_rgb, mortar_rgb):
+    """The colour of ``core.brick.brick_field``: the brick's varied colour (White Noise 3D at
+    (id, seed, 1)) where ``mask`` is 1, the mortar's where ``not_mask`` (1 - mask) is 1."""
+    _, rgb = _white_noise(g, g.combine(brick_id, seed, 1.0))
+    offset = g.scale(rgb * 2.0 - 1.0, variance)
+    varied = g.vmath("MAXIMUM", g.vmath("MINIMUM", brick_rgb + offset, 1.0), 0.0)
+    return g.scale(mortar_rgb, not_mask) + g.scale(varied, mask)
 
 
 def build(tree, values, height_only=False, color=True):
@@ -125,10 +139,8 @@ def build(tree, values, height_only=False, color=True):
     if height_only:
         return tree
     if color:
-        _, rgb = _white_noise(g, g.combine(brick_id, g.input("Seed"), 1.0))
-        offset = g.scale(rgb * 2.0 - 1.0, g.input("Color Variance"))
-        brick_rgb = g.vmath("MAXIMUM", g.vmath("MINIMUM", g.input("Brick Color") + offset, 1.0), 0.0)
-        g.output("Color", g.scale(g.input("Mortar Color"), not_mask) + g.scale(brick_rgb, mask))
+        g.output("Color", brick_color(g, brick_id, mask, not_mask, g.input("Seed"), g.input("Color Variance"),
+                                      g.input("Brick Color"), g.input("Mortar Color")))
     g.output("ID", brick_id)
     g.output("Local UV", g.combine(lu, lv, 0.0))
     g.output("Mask", mask)

@@ -14,7 +14,7 @@ from ..addon.core import brick as brick_core
 from ..addon.core import brick_trace as core
 from ..addon.core import pom as pom_core
 from . import pom
-from .brick import cells, mortar_shares, random_slopes
+from .brick import cells, cells_of_tile, mortar_shares, random_slopes
 from .graph import Graph, Technique, add_param
 from .idioms import select
 
@@ -88,27 +88,54 @@ def _stage(g, state, b):
             "start_x": start_x, "start_y": 1.0 - start_x}
 
 
-def _entry_piece(g, b):
+def _entry_piece(g, b, whole):
     """The shortcut before the stages: where the ray meets the plane of the piece it enters
-    (classified ahead of the entry as a stage does) inside that same piece, the hit there in a
-    state of ``walk``'s keys, with "go" 0 — what the first stage finds, up to float rounding;
-    elsewhere "go" 1 (a wall at the entry, a ray that leaves the piece first or reaches the
-    bottom), and the stages decide."""
+    (classified ahead of the entry as a stage does), kept where the ray reaches it inside that
+    same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
+    elsewhere: a wall at the entry, a ray that leaves the piece first or reaches the bottom, and
+    the stages decide), the hit height, the piece's slopes, its brick id and mask (so the brick
+    is shaded without classifying the hit again) and the hit's world normal.
+
+    Lean for Cycles, where every pixel runs it: the piece is classified once, its plane is
+    ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in cell
+    coordinates instead of classifying the hit UV; ``whole`` (the built counts are whole
+    numbers, per axis) leaves out the tile border a fractional count cuts its last cell at."""
     entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
-    ahead_u, ahead_v = _forward(g, entry.x, b["nudge_u"]), _forward(g, entry.y, b["nudge_v"])
-    top, slope_u, slope_v = _piece_plane(g, ahead_u, ahead_v, b)
-    top = top - (slope_u * (b["nudge_u"] * b["cx"]) + slope_v * (b["nudge_v"] * b["cy"]))  # at the entry
+    ahead = g.vmath("FRACTION", g.vmath("FRACTION", entry + b["nudge"]))  # _forward, then the cells' own wrap
+    big_x, big_y, _ = g.separate(ahead * g.combine(b["cx"], b["cy"], 0.0))
+    fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"])
+    in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
+    mask = in_x * in_y
+    r0, tx, ty = random_slopes(g, brick_id, b["seed"])
+    # the brick top over the cell: K + lean·(fx, fy) (core.piece_plane's ramp with |t|/2 + t/2 = max(t, 0))
+    lean_u, lean_v = tx * (b["half_tilt"] / b["bx_safe"]), ty * (b["half_tilt"] / b["by_safe"])
+    base = g.math("MULTIPLY_ADD", r0, -b["hv"], 1.0) - b["half_tilt"] * (g.max(tx, 0.0) + g.max(ty, 0.0))
+    at_x, at_y = fx - b["nudge_cells_x"], fy - b["nudge_cells_y"]  # the entry point in cell units
+    brick_top = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", lean_u, at_x, base))
+    top = g.math("MULTIPLY_ADD", mask, brick_top - b["mortar_level"], b["mortar_level"])
+    slope_u, slope_v = mask * lean_u, mask * lean_v
     above = 1.0 - top
-    closing = 1.0 - (slope_u * b["rate_x"] + slope_v * b["rate_y"])  # ray minus plane height per unit of h
-    hit = 1.0 - above / g.max(closing, pom_core.DENOM_MIN)
-    landed = g.vmath("MULTIPLY_ADD", b["p"], hit - b["ref"], b["uv0"])
-    (ax, ay, a_id), (hx, hy, h_id) = (cells(g, u, v, b["cx"], b["cy"]) for u, v in ((ahead_u, ahead_v),
-                                                                                    (landed.x, landed.y)))
-    same = (g.math("COMPARE", a_id, h_id, 0.0) * g.math("COMPARE", g.less(ax, b["bx"]), g.less(hx, b["bx"]), 0.0)
-            * g.math("COMPARE", g.less(ay, b["by"]), g.less(hy, b["by"]), 0.0))
-    found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * same
-    return {"hit": hit, "go": 1.0 - found, "h": 0.0, "wall_x": 0.0, "wall_y": 0.0, "slope_u": slope_u,
-            "slope_v": slope_v}
+    closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
+    drop = above / g.max(closing, pom_core.DENOM_MIN)
+    hit = 1.0 - drop
+    # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
+    land_x = g.math("MULTIPLY_ADD", drop, -b["rate_x"], at_x)
+    land_y = g.math("MULTIPLY_ADD", drop, -b["rate_y"], at_y)
+    low_x, high_x = g.math("MULTIPLY_ADD", in_x, -b["bx"], b["bx"]), g.math("MULTIPLY_ADD", in_x, b["bx"] - 1.0, 1.0)
+    low_y, high_y = g.math("MULTIPLY_ADD", in_y, -b["by"], b["by"]), g.math("MULTIPLY_ADD", in_y, b["by"] - 1.0, 1.0)
+    if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
+        border = g.math("MULTIPLY_ADD", parity, 0.5, b["border_x"]) - column
+        high_x = g.min(high_x, border + b["falling_x"] * core.FAR)
+        low_x = g.max(low_x, border - b["rising_x"] * core.FAR)
+    if not whole[1]:  # a fractional last row ends at v = 1
+        high_y = g.min(high_y, b["last_row"] - row)
+    inside = (g.less(land_x, high_x) * (1.0 - g.less(land_x, low_x))
+              * g.less(land_y, high_y) * (1.0 - g.less(land_y, low_y)))
+    found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * inside
+    t, b_, n = b["t"], b["b"], b["n"]
+    tilted = g.vmath("MULTIPLY_ADD", t, slope_u * (-b["depth"] * b["cx"]), n)
+    normal = g.normalize(g.vmath("MULTIPLY_ADD", b_, slope_v * (-b["depth"] * b["cy"]), tilted))
+    return {"hit": hit, "go": 1.0 - found, "id": brick_id, "mask": mask, "normal": normal}
 
 
 def _exact_normal(g, walked, p, depth, cx, cy, frame):
@@ -184,6 +211,9 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
               "seed": g.input("Seed"), "hv": g.input("Height Variance"), "half_tilt": g.input("Tilt") * 0.5,
               "mortar_level": 1.0 - g.input("Mortar Depth"), "bx_safe": g.max(bx, brick_core.TINY),
               "by_safe": g.max(by, brick_core.TINY)}
+    # the nudge ahead in cell units, and as a UV vector (the entry shortcut's)
+    nudge_cells = {axis: (1.0 - rising * 2.0) * -core.NUDGE * moving
+                   for axis, rising, moving in (("x", rising_x, moving_x), ("y", rising_y, moving_y))}
     start = {key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y", "start_x",
                                   "start_y")} | {"h": 1.0, "go": 1.0}
     reads = pom._Reads(g, height, False, p, ref, uv0)
@@ -207,10 +237,22 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
                           shared=shared)
         done = k
+        if k == 0:
+            whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
+            entry_inputs = {**shared, "nudge": g.combine(shared["nudge_u"], shared["nudge_v"], 0.0),
+                            "nudge_cells_x": nudge_cells["x"], "nudge_cells_y": nudge_cells["y"],
+                            "t": t, "b": b_, "n": n, "depth": depth}
+            state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole},
+                           lambda sg, v: _entry_piece(sg, v, whole), entry_inputs)
+            uv_hit = g.vmath("MULTIPLY_ADD", p, state["hit"] - ref, uv0)
+            shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
+                      if shadow_steps else 1.0)
+            values = {"UV 0": uv_hit, "Normal 0": state["normal"], "Shadow 0": shadow, "Go 0": state["go"],
+                      "ID 0": state["id"], "Mask 0": state["mask"]}
+        elif k < cell_steps:
+            _, uv_hit, shadow, normal = finish(walked, grouped=True)
+            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": walked["go"]}
         if k < cell_steps:
-            state = g.call(f"{STAGE_GROUP_NAME} Entry", {}, _entry_piece, shared) if k == 0 else walked
-            _, uv_hit, shadow, normal = finish(state, grouped=True)
-            values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": state["go"]}
             for output, _, _ in _stop_outputs(k, shadow_steps):
                 g.output(output, values[output])
     hit, uv_hit, shadow, normal = finish(walked)
@@ -240,6 +282,9 @@ def _stop_outputs(k, shadow_steps):
                (f"Go {k}", "NodeSocketFloat", "1 while the ray has not hit")]
     if shadow_steps:
         outputs.append((f"Shadow {k}", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"))
+    if k == 0:  # the entry piece, classified once: its brick is shaded without classifying the hit UV
+        outputs += [("ID 0", "NodeSocketFloat", "brick id of the hit piece"),
+                    ("Mask 0", "NodeSocketFloat", "1 where the hit piece is a brick, 0 on mortar")]
     return outputs
 
 

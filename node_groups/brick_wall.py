@@ -166,13 +166,18 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         normal_group = ensure_normal_group(varied, scheme=normal_scheme, world=True, uv_map=uv_map,
                                            name=f"{name} DSPatch Normal")
 
-    def shade(traced_uv, normal, shadow):
-        """The Principled BSDF of the brick at ``traced_uv`` (and its brick node and mask)."""
-        brick = g.node("ShaderNodeGroup", {"UV": traced_uv}, node_tree=bricks)
-        color = g.out(brick, "Color")
+    def shade(traced_uv, normal, shadow, piece=None):
+        """The Principled BSDF of the brick at ``traced_uv`` (and its brick node and mask);
+        ``piece``: the hit piece's (brick id, mask), known already, so that its colour is read
+        without classifying ``traced_uv`` (the brick node is then None)."""
+        if piece is None:
+            brick = g.node("ShaderNodeGroup", {"UV": traced_uv}, node_tree=bricks)
+            color, mask = g.out(brick, "Color"), g.out(brick, "Mask")
+        else:
+            brick, (brick_id, mask) = None, piece
+            color = _piece_color(g, f"{name} Brick", brick_id, mask, brick_values)
         if self_shadow:
             color = g.scale(color, shadow)
-        mask = g.out(brick, "Mask")
         roughness = g.math("MULTIPLY_ADD", mask, brick_roughness - mortar_roughness, mortar_roughness)
         if varied is not None:  # normals of the varied height at the traced UV
             normal = g.out(g.node("ShaderNodeGroup", {"UV": traced_uv, "Strength": depth, "Texel U": texel,
@@ -252,10 +257,29 @@ def _early_out(g, trace, stops, shade, self_shadow, last):
     stage); a shading point runs the stages up to the first stop after its hit and one shading
     of the brick."""
     def shaded(k):
+        piece = (g.out(trace, "ID 0"), g.out(trace, "Mask 0")) if k == 0 and "ID 0" in trace.outputs else None
         return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
-                     g.out(trace, f"Shadow {k}") if self_shadow else None)[0]
+                     g.out(trace, f"Shadow {k}") if self_shadow else None, piece)[0]
 
     return early_out_shader(g, trace, stops, shaded, last)
+
+
+def _piece_color(g, name, brick_id, mask, brick_values):
+    """The brick colour (``node_groups/brick.brick_color``) of the piece ``brick_id`` with
+    ``mask``, in a group named after ``name`` with the brick's colour values built in."""
+    from ..addon.core import brick as brick_core
+    from .brick import brick_color
+
+    values = {key: brick_values.get(key, brick_core.DEFAULTS[key])
+              for key in ("seed", "color_variance", "brick_color", "mortar_color")}
+    options = {key: list(value) if isinstance(value, (tuple, list)) else float(value) for key, value in values.items()}
+
+    def body(sg, v):
+        return {"Color": brick_color(sg, v["ID"], v["Mask"], 1.0 - v["Mask"], options["seed"],
+                                     options["color_variance"], tuple(options["brick_color"])[:3],
+                                     tuple(options["mortar_color"])[:3])}
+
+    return g.call(f"{name} Color", options, body, {"ID": brick_id, "Mask": mask})["Color"]
 
 
 def _variation_options(dspatch):
