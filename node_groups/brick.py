@@ -45,15 +45,16 @@ def cells(g, u, v, cx, cy):
 def cells_of_tile(g, big_x, big_y, cx):
     """:func:`cells` from the tile position in cell units (``big_x``, ``big_y``: x·Bricks X,
     y·Bricks Y): (fx, fy, brick id, row, row parity, column before the wrap)."""
+    # whole numbers throughout (row ≥ 0), so the fused forms equal core.brick's steps exactly
     row = g.floor(big_y)
     fy = big_y - row
-    parity = row - g.floor(row * 0.5) * 2.0
-    shifted = big_x + parity * 0.5
+    parity = g.math("MODULO", row, 2.0)
+    shifted = g.math("MULTIPLY_ADD", parity, 0.5, big_x)
     column = g.floor(shifted)
     fx = shifted - column
     n = g.math("CEIL", cx)
-    col = column - n * g.greater(column, n - 0.5)
-    return fx, fy, row * n + col, row, parity, column
+    col = g.math("MULTIPLY_ADD", g.greater(column, n - 0.5), -n, column)
+    return fx, fy, g.math("MULTIPLY_ADD", row, n, col), row, parity, column
 
 
 def mortar_shares(g, mortar, equal, cx, cy):

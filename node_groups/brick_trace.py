@@ -102,7 +102,7 @@ def _entry_piece(g, b, whole):
     numbers, per axis) leaves out the tile border a fractional count cuts its last cell at."""
     entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
     ahead = g.vmath("FRACTION", g.vmath("FRACTION", entry + b["nudge"]))  # _forward, then the cells' own wrap
-    big_x, big_y, _ = g.separate(ahead * g.combine(b["cx"], b["cy"], 0.0))
+    big_x, big_y, _ = g.separate(ahead * b["cell_size"])
     fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"])
     in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
     mask = in_x * in_y
@@ -110,17 +110,18 @@ def _entry_piece(g, b, whole):
     # the brick top over the cell: K + lean·(fx, fy) (core.piece_plane's ramp with |t|/2 + t/2 = max(t, 0))
     lean_u, lean_v = tx * (b["half_tilt"] / b["bx_safe"]), ty * (b["half_tilt"] / b["by_safe"])
     base = g.math("MULTIPLY_ADD", r0, -b["hv"], 1.0) - b["half_tilt"] * (g.max(tx, 0.0) + g.max(ty, 0.0))
-    at_x, at_y = fx - b["nudge_cells_x"], fy - b["nudge_cells_y"]  # the entry point in cell units
+    nudge_x, nudge_y, _ = g.separate(b["nudge_cells"])
+    at_x, at_y = fx - nudge_x, fy - nudge_y  # the entry point in cell units
     brick_top = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", lean_u, at_x, base))
     top = g.math("MULTIPLY_ADD", mask, brick_top - b["mortar_level"], b["mortar_level"])
     slope_u, slope_v = mask * lean_u, mask * lean_v
-    above = 1.0 - top
+    below = top - 1.0  # the plane under the entry: below < 0
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
-    drop = above / g.max(closing, pom_core.DENOM_MIN)
-    hit = 1.0 - drop
+    fall = below / g.max(closing, pom_core.DENOM_MIN)  # the hit height less 1 (≤ 0)
+    hit = 1.0 + fall
     # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
-    land_x = g.math("MULTIPLY_ADD", drop, -b["rate_x"], at_x)
-    land_y = g.math("MULTIPLY_ADD", drop, -b["rate_y"], at_y)
+    land_x = g.math("MULTIPLY_ADD", fall, b["rate_x"], at_x)
+    land_y = g.math("MULTIPLY_ADD", fall, b["rate_y"], at_y)
     low_x, high_x = g.math("MULTIPLY_ADD", in_x, -b["bx"], b["bx"]), g.math("MULTIPLY_ADD", in_x, b["bx"] - 1.0, 1.0)
     low_y, high_y = g.math("MULTIPLY_ADD", in_y, -b["by"], b["by"]), g.math("MULTIPLY_ADD", in_y, b["by"] - 1.0, 1.0)
     if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
@@ -129,9 +130,9 @@ def _entry_piece(g, b, whole):
         low_x = g.max(low_x, border - b["rising_x"] * core.FAR)
     if not whole[1]:  # a fractional last row ends at v = 1
         high_y = g.min(high_y, b["last_row"] - row)
-    inside = (g.less(land_x, high_x) * (1.0 - g.less(land_x, low_x))
-              * g.less(land_y, high_y) * (1.0 - g.less(land_y, low_y)))
-    found = g.greater(above, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * inside
+    # strictly inside: a hit on the rectangle's edge is left to the stages
+    inside = g.less(land_x, high_x) * g.greater(land_x, low_x) * g.less(land_y, high_y) * g.greater(land_y, low_y)
+    found = g.less(below, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * inside
     t, b_, n = b["t"], b["b"], b["n"]
     tilted = g.vmath("MULTIPLY_ADD", t, slope_u * (-b["depth"] * b["cx"]), n)
     normal = g.normalize(g.vmath("MULTIPLY_ADD", b_, slope_v * (-b["depth"] * b["cy"]), tilted))
@@ -187,33 +188,34 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     g = Graph(tree)
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
     t, b_, n, view = pom._tangent_frame(g, uv_map)
-    e = pom._to_tangent(g, view, t, b_, n)
-    p = pom._parallax(g, e, depth, None)
+    z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
+    p = g.combine(depth * g.dot(view, t) / z, depth * g.dot(view, b_) / z, 0.0)
 
     # per ray: the cell rates and the directions the walk needs (core.walk's preamble)
     cx, cy = g.input("Bricks X"), g.input("Bricks Y")
     mx, bx, by = mortar_shares(g, g.input("Mortar"), g.input("Equal Joints"), cx, cy)
-    rate_x, rate_y = p.x * cx, p.y * cy
+    cell_size = g.combine(cx, cy, 0.0)
+    rates = p * cell_size
+    rate_x, rate_y, _ = g.separate(rates)
     rising_x, rising_y = g.less(rate_x, 0.0), g.less(rate_y, 0.0)
-    moving_x = 1.0 - g.math("COMPARE", rate_x, 0.0, 0.0)
-    moving_y = 1.0 - g.math("COMPARE", rate_y, 0.0, 0.0)
+    # the nudge ahead along the ray, ±NUDGE cells where the ray moves along the axis (core.walk's
+    # nudge_u · Bricks X), in cell units and in UV units
+    nudge_cells = g.scale(g.vmath("SIGN", rates), -core.NUDGE)
+    nudge = nudge_cells / cell_size
+    nudge_u, nudge_v, _ = g.separate(nudge)
     speed_x = g.max(g.abs(rate_x), core.RATE_MIN)
     speed_y = g.max(g.abs(rate_y), core.RATE_MIN)
     whole_x = g.math("COMPARE", g.math("CEIL", cx), cx, 0.0)
     shared = {"p": p, "ref": ref, "uv0": uv0, "cx": cx, "cy": cy, "bx": bx, "by": by,
               "rate_x": rate_x, "rate_y": rate_y, "rising_x": rising_x, "falling_x": 1.0 - rising_x,
               "rising_y": rising_y,
-              "nudge_u": (1.0 - rising_x * 2.0) * -core.NUDGE / cx * moving_x,
-              "nudge_v": (1.0 - rising_y * 2.0) * -core.NUDGE / cy * moving_y,
+              "nudge_u": nudge_u, "nudge_v": nudge_v,
               "speed_x": speed_x, "speed_y": speed_y, "nudge_h": core.NUDGE / g.max(speed_x, speed_y),
               "last_row": cy + (1.0 - rising_y) * core.FAR,
               "border_x": cx * rising_x + (rising_x * 2.0 - 1.0) * whole_x * core.FAR,
               "seed": g.input("Seed"), "hv": g.input("Height Variance"), "half_tilt": g.input("Tilt") * 0.5,
               "mortar_level": 1.0 - g.input("Mortar Depth"), "bx_safe": g.max(bx, brick_core.TINY),
               "by_safe": g.max(by, brick_core.TINY)}
-    # the nudge ahead in cell units, and as a UV vector (the entry shortcut's)
-    nudge_cells = {axis: (1.0 - rising * 2.0) * -core.NUDGE * moving
-                   for axis, rising, moving in (("x", rising_x, moving_x), ("y", rising_y, moving_y))}
     start = {key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y", "start_x",
                                   "start_y")} | {"h": 1.0, "go": 1.0}
     reads = pom._Reads(g, height, False, p, ref, uv0)
@@ -239,8 +241,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         done = k
         if k == 0:
             whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
-            entry_inputs = {**shared, "nudge": g.combine(shared["nudge_u"], shared["nudge_v"], 0.0),
-                            "nudge_cells_x": nudge_cells["x"], "nudge_cells_y": nudge_cells["y"],
+            entry_inputs = {**shared, "nudge": nudge, "nudge_cells": nudge_cells, "cell_size": cell_size,
                             "t": t, "b": b_, "n": n, "depth": depth}
             state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole},
                            lambda sg, v: _entry_piece(sg, v, whole), entry_inputs)
