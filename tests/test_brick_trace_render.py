@@ -217,3 +217,28 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
         # one runs more than one stage
     difference = np.abs(images[True] - images[False]).max(-1)
     assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+
+
+@pytest.mark.parametrize("azimuth_deg", [30.0, 210.0])
+def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_border(azimuth_deg):
+    """Stop 0 keeps the hit on the entry piece's plane where it lies inside the piece's rectangle
+    (cut by the tile border where a count is fractional) and shades it from the piece's id and
+    mask: Cycles' early-out renders the one chain's pixels with fractional counts, rays running
+    either way, and most rays stop there ("Go 0" is 0)."""
+    view_deg = 70.0
+    cut = dict(bricks_x=2.5, bricks_y=3.5, mortar=0.2, tilt=0.3, height_variance=0.2, seed=4)
+    options = dict(depth=0.15, tracing="exact", cell_steps=12, **cut)
+    plane = sunlit_wall(view_deg, azimuth_deg)
+    if builds_one_chain_only(lambda: brick_wall_material("Cut", obj=plane, **options)):
+        return
+    images = {}
+    for early_out in (True, False):
+        brick_wall_material(f"Cut {early_out}", obj=plane, early_out=early_out, **options)
+        images[early_out] = render.render(resolution=(48, 48)).combined
+    difference = np.abs(images[True] - images[False]).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+    material = brick_wall_material("Cut Go", obj=plane, **options)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
+    render.aov_output(material.node_tree, tracer.outputs["Go 0"], "go")
+    go = render.render(resolution=(48, 48), aovs={"go": "VALUE"}).aovs["go"]
+    assert 0.0 < go.mean() < 0.5, go.mean()
