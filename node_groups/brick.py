@@ -66,15 +66,15 @@ def mortar_shares(g, mortar, equal, cx, cy):
 def random_slopes(g, brick_id, seed):
     """r0, tx, ty of ``core.brick.brick_random`` (White Noise 3D at (id, seed, 0))."""
     r0, a = _white_noise(g, g.combine(brick_id, seed, 0.0))
-    a_rgb = g.separate(a)
-    return r0, a_rgb[1] * 2.0 - 1.0, a_rgb[2] * 2.0 - 1.0
+    a_rgb = g.separate(a)  # 2a - 1 fused: the doubling is exact, so it equals core.brick's steps
+    return r0, g.math("MULTIPLY_ADD", a_rgb[1], 2.0, -1.0), g.math("MULTIPLY_ADD", a_rgb[2], 2.0, -1.0)
 
 
 def brick_color(g, brick_id, mask, not_mask, seed, variance, brick_rgb, mortar_rgb):
     """The colour of ``core.brick.brick_field``: the brick's varied colour (White Noise 3D at
     (id, seed, 1)) where ``mask`` is 1, the mortar's where ``not_mask`` (1 - mask) is 1."""
     _, rgb = _white_noise(g, g.combine(brick_id, seed, 1.0))
-    offset = g.scale(rgb * 2.0 - 1.0, variance)
+    offset = g.scale(g.vmath("MULTIPLY_ADD", rgb, 2.0, -1.0), variance)  # fused: the doubling is exact
     varied = g.vmath("MAXIMUM", g.vmath("MINIMUM", brick_rgb + offset, 1.0), 0.0)
     return g.scale(mortar_rgb, not_mask) + g.scale(varied, mask)
 
