@@ -13,7 +13,7 @@ from ..addon.core import brick as core
 from .graph import Graph, Technique, add_param, add_socket, group_node
 
 PARAMS, COLORS = core.PARAMS, core.COLORS
-TECHNIQUE = Technique("brick", "Bumpkit Brick", version=2, parameters=(*PARAMS, *COLORS))
+TECHNIQUE = Technique("brick", "Bumpkit Brick", version=3, parameters=(*PARAMS, *COLORS))
 OUTPUTS = (("Height", "NodeSocketFloat"), ("Color", "NodeSocketColor"), ("ID", "NodeSocketFloat"),
            ("Local UV", "NodeSocketVector"), ("Mask", "NodeSocketFloat"))
 TINY = 1e-6

@@ -20,7 +20,7 @@ from .idioms import select
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=3, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=4, parameters=TRACED)
 
 
 def _forward(g, coordinate, nudge):
@@ -158,7 +158,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     stage, the hit as it stands after each stage k of ``stops``: "Go k" (1 while the ray has not
     hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
     reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs);
-    stop 0 is the shortcut of :func:`_entry_piece`, before any stage."""
+    stop 0 is the shortcut of :func:`_entry_piece`, before any stage, with "ID 0" and "Mask 0" of
+    its piece besides."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
