@@ -13,7 +13,7 @@ from ..addon.core import brick as core
 from .graph import Graph, Technique, add_param, add_socket, group_node
 
 PARAMS, COLORS = core.PARAMS, core.COLORS
-TECHNIQUE = Technique("brick", "Bumpkit Brick", version=2, parameters=(*PARAMS, *COLORS))
+TECHNIQUE = Technique("brick", "Bumpkit Brick", version=3, parameters=(*PARAMS, *COLORS))
 OUTPUTS = (("Height", "NodeSocketFloat"), ("Color", "NodeSocketColor"), ("ID", "NodeSocketFloat"),
            ("Local UV", "NodeSocketVector"), ("Mask", "NodeSocketFloat"))
 TINY = 1e-6
@@ -39,16 +39,22 @@ def cells(g, u, v, cx, cy):
     """Listing 4 (``core.brick.brick_cells``): the position in the cell (fx, fy) and the brick id."""
     x = u - g.floor(u)
     y = v - g.floor(v)
-    big_x, big_y = x * cx, y * cy
+    return cells_of_tile(g, x * cx, y * cy, cx)[:3]
+
+
+def cells_of_tile(g, big_x, big_y, cx):
+    """:func:`cells` from the tile position in cell units (``big_x``, ``big_y``: x·Bricks X,
+    y·Bricks Y): (fx, fy, brick id, row, row parity, column before the wrap)."""
+    # whole numbers throughout (row ≥ 0), so the fused forms equal core.brick's steps exactly
     row = g.floor(big_y)
     fy = big_y - row
-    parity = row - g.floor(row * 0.5) * 2.0
-    shifted = big_x + parity * 0.5
+    parity = g.math("MODULO", row, 2.0)
+    shifted = g.math("MULTIPLY_ADD", parity, 0.5, big_x)
     column = g.floor(shifted)
     fx = shifted - column
     n = g.math("CEIL", cx)
-    col = column - n * g.greater(column, n - 0.5)
-    return fx, fy, row * n + col
+    col = g.math("MULTIPLY_ADD", g.greater(column, n - 0.5), -n, column)
+    return fx, fy, g.math("MULTIPLY_ADD", row, n, col), row, parity, column
 
 
 def mortar_shares(g, mortar, equal, cx, cy):
@@ -60,8 +66,17 @@ def mortar_shares(g, mortar, equal, cx, cy):
 def random_slopes(g, brick_id, seed):
     """r0, tx, ty of ``core.brick.brick_random`` (White Noise 3D at (id, seed, 0))."""
     r0, a = _white_noise(g, g.combine(brick_id, seed, 0.0))
-    a_rgb = g.separate(a)
-    return r0, a_rgb[1] * 2.0 - 1.0, a_rgb[2] * 2.0 - 1.0
+    a_rgb = g.separate(a)  # 2a - 1 fused: the doubling is exact, so it equals core.brick's steps
+    return r0, g.math("MULTIPLY_ADD", a_rgb[1], 2.0, -1.0), g.math("MULTIPLY_ADD", a_rgb[2], 2.0, -1.0)
+
+
+def brick_color(g, brick_id, mask, not_mask, seed, variance, brick_rgb, mortar_rgb):
+    """The colour of ``core.brick.brick_field``: the brick's varied colour (White Noise 3D at
+    (id, seed, 1)) where ``mask`` is 1, the mortar's where ``not_mask`` (1 - mask) is 1."""
+    _, rgb = _white_noise(g, g.combine(brick_id, seed, 1.0))
+    offset = g.scale(g.vmath("MULTIPLY_ADD", rgb, 2.0, -1.0), variance)  # fused: the doubling is exact
+    varied = g.vmath("MAXIMUM", g.vmath("MINIMUM", brick_rgb + offset, 1.0), 0.0)
+    return g.scale(mortar_rgb, not_mask) + g.scale(varied, mask)
 
 
 def build(tree, values, height_only=False, color=True):
@@ -125,10 +140,8 @@ def build(tree, values, height_only=False, color=True):
     if height_only:
         return tree
     if color:
-        _, rgb = _white_noise(g, g.combine(brick_id, g.input("Seed"), 1.0))
-        offset = g.scale(rgb * 2.0 - 1.0, g.input("Color Variance"))
-        brick_rgb = g.vmath("MAXIMUM", g.vmath("MINIMUM", g.input("Brick Color") + offset, 1.0), 0.0)
-        g.output("Color", g.scale(g.input("Mortar Color"), not_mask) + g.scale(brick_rgb, mask))
+        g.output("Color", brick_color(g, brick_id, mask, not_mask, g.input("Seed"), g.input("Color Variance"),
+                                      g.input("Brick Color"), g.input("Mortar Color")))
     g.output("ID", brick_id)
     g.output("Local UV", g.combine(lu, lv, 0.0))
     g.output("Mask", mask)
