@@ -81,6 +81,11 @@ def cycles_early_out(tracer, steps, shadow_steps):
     return tracer == "exact brick" or (tracer == "heightmap" and steps <= EARLY_OUT_STEPS_BEFORE_5_2)
 
 
+def vector_math_sign():
+    """Whether the Vector Math node has the Sign operation (4.5 has it, 4.4 not)."""
+    return "SIGN" in bpy.types.ShaderNodeVectorMath.bl_rna.properties["operation"].enum_items
+
+
 def blend_relative_path_options():
     """Options of a FILE_PATH operator property that accepts "//" paths: newer versions
     (5.3 checked) warn without ``PATH_SUPPORTS_BLEND_RELATIVE``, which 4.2 does not know."""

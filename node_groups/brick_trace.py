@@ -10,6 +10,7 @@ side wall met), so no neighbour heights are read; the soft self-shadow reads the
 group towards the light, as the POM tracer's does.
 """
 
+from ..addon import compat
 from ..addon.core import brick as brick_core
 from ..addon.core import brick_trace as core
 from ..addon.core import pom as pom_core
@@ -201,7 +202,9 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     rising_x, rising_y = g.less(rate_x, 0.0), g.less(rate_y, 0.0)
     # the nudge ahead along the ray, ±NUDGE cells where the ray moves along the axis (core.walk's
     # nudge_u · Bricks X), in cell units and in UV units
-    nudge_cells = g.scale(g.vmath("SIGN", rates), -core.NUDGE)
+    signs = g.vmath("SIGN", rates) if compat.vector_math_sign() else \
+        g.combine(g.math("SIGN", rate_x), g.math("SIGN", rate_y), 0.0)  # rates.z is 0
+    nudge_cells = g.scale(signs, -core.NUDGE)
     nudge = nudge_cells / cell_size
     nudge_u, nudge_v, _ = g.separate(nudge)
     speed_x = g.max(g.abs(rate_x), core.RATE_MIN)

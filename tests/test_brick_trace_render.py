@@ -226,8 +226,8 @@ def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_bor
     cut = dict(bricks_x=2.5, bricks_y=3.5, mortar=0.2, tilt=0.3, height_variance=0.2, seed=4)
     options = dict(depth=0.15, tracing="exact", cell_steps=12, **cut)
     plane = sunlit_wall(view_deg, azimuth_deg)
-    if builds_one_chain_only(lambda: brick_wall_material("Cut", obj=plane, **options)):
-        return
+    if not early_out_self_shadow(lambda: brick_wall_material("Cut", obj=plane, **options), "exact brick", 12, 0):
+        return  # this Blender builds the one chain (checked)
     images = {}
     for early_out in (True, False):
         brick_wall_material(f"Cut {early_out}", obj=plane, early_out=early_out, **options)
