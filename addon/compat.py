@@ -81,6 +81,15 @@ def cycles_early_out(tracer, steps, shadow_steps):
     return tracer == "exact brick" or (tracer == "heightmap" and steps <= EARLY_OUT_STEPS_BEFORE_5_2)
 
 
+def separate_xyz_holds_unread_outputs():
+    """Whether Cycles' SVM gives every output of a Separate XYZ node a stack slot and keeps the
+    slot of an output that no node reads until the shader ends (a slot per unrolled stage that
+    reads one component). Measured: through 5.1 a loop of 128 stages that each read the x of a
+    Vector Math result runs out of the 255 slots (4.2: 45 slots at 16 stages, 141 at 64); with
+    a dot product by (1, 0, 0) instead it needs 13 at any length; from 5.2 either fits."""
+    return bpy.app.version < (5, 2, 0)
+
+
 def blend_relative_path_options():
     """Options of a FILE_PATH operator property that accepts "//" paths: newer versions
     (5.3 checked) warn without ``PATH_SUPPORTS_BLEND_RELATIVE``, which 4.2 does not know."""

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import bpy
 
+from ..addon import compat
 from ..addon.core.params import Param  # add_param reads one; importable from here too
 
 FLOAT_TYPES = ("VALUE", "INT", "BOOLEAN")
@@ -303,6 +304,8 @@ def ensure_group(name, options, build):
     tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
     try:
         build(tree)
+        if compat.separate_xyz_holds_unread_outputs():
+            _read_components_as_dots(tree)
     except BaseException:
         bpy.data.node_groups.remove(tree)  # never leave a half-built group behind
         raise
@@ -312,6 +315,29 @@ def ensure_group(name, options, build):
         bpy.data.node_groups.remove(old)
     tree.name = name
     return tree
+
+
+_UNIT_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def _read_components_as_dots(tree):
+    """Replace each Separate XYZ of ``tree`` that has an unread output by a Vector Math dot
+    product with the unit axis per read component: the same value for a finite vector, and no
+    output that holds Cycles' stack (``compat.separate_xyz_holds_unread_outputs``)."""
+    for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeSeparateXYZ"]:
+        read = [i for i, socket in enumerate(node.outputs) if socket.is_linked]
+        if len(read) == 3 or not node.inputs[0].is_linked:
+            continue
+        vector = node.inputs[0].links[0].from_socket
+        for i in read:
+            dot = tree.nodes.new("ShaderNodeVectorMath")
+            dot.operation = "DOT_PRODUCT"
+            dot.location = node.location
+            dot.inputs[1].default_value = _UNIT_AXES[i]
+            tree.links.new(vector, dot.inputs[0])
+            for link in list(node.outputs[i].links):
+                tree.links.new(dot.outputs["Value"], link.to_socket)
+        tree.nodes.remove(node)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bumpkit import render
-from bumpkit.addon.compat import new_material
+from bumpkit.addon.compat import new_material, separate_xyz_holds_unread_outputs
 from bumpkit.node_groups.graph import Graph, Param, add_param, add_socket, called_groups, count_nodes, ensure_group
 
 
@@ -56,7 +56,10 @@ def test_node_counts_grow_with_the_loop_and_separate_is_shared():
     small = count_nodes(ensure_group("Demo3", {"steps": 3}, build_demo))
     large = count_nodes(ensure_group("Demo6", {"steps": 6}, lambda t: build_demo(t, 6)))
     assert large["ShaderNodeMath"] - small["ShaderNodeMath"] == 3 * 3  # multiply, add, subtract per step
-    assert small["ShaderNodeSeparateXYZ"] == 1
+    if separate_xyz_holds_unread_outputs():  # one dot product per component read: x and y
+        assert "ShaderNodeSeparateXYZ" not in small and small["ShaderNodeVectorMath"] == 2
+    else:
+        assert small["ShaderNodeSeparateXYZ"] == 1
 
 
 def test_same_options_reuse_changed_options_rebuild_in_place():

@@ -106,6 +106,7 @@ def test_a_cone_search_needs_a_cone_map_image():
 
 def test_a_cone_stage_costs_seven_nodes_more_than_a_linear_one(tmp_path):
     """The cone stage's drop in four nodes (node_groups/pom.py _cone_search): 20 a stage against 13."""
+    from bumpkit.addon.compat import separate_xyz_holds_unread_outputs
     from bumpkit.node_groups.graph import count_nodes
 
     image = _exr_image(tmp_path, cone_field(8))
@@ -116,4 +117,6 @@ def test_a_cone_stage_costs_seven_nodes_more_than_a_linear_one(tmp_path):
                         for steps in (8, 16))
         return (large - small) / 8
 
-    assert per_stage("linear") == 13 and per_stage("cone") == 20
+    # before 5.2 a cone read takes the height and the cone ratio as two dot products, not one Separate XYZ
+    cone_stage = 21 if separate_xyz_holds_unread_outputs() else 20
+    assert per_stage("linear") == 13 and per_stage("cone") == cone_stage

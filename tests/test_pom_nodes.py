@@ -11,6 +11,7 @@ import pytest
 
 from bumpkit import render
 from bumpkit.addon import osl_support
+from bumpkit.addon.compat import separate_xyz_holds_unread_outputs
 from bumpkit.addon.bench.pom import ortho_rays, plane_hits
 from bumpkit.addon.core import pom as core
 from bumpkit.node_groups import pom as builder
@@ -66,7 +67,8 @@ def test_node_counts_grow_with_the_options_and_only_with_them():
     lod = build("l", max_steps=8, refinement="none", lod=True)
     assert lod["ShaderNodeCameraData"] == 1
     clamp = build("c", max_steps=8, refinement="none", clamp_uv=True)
-    assert clamp["ShaderNodeVectorMath"] - base["ShaderNodeVectorMath"] == 2 * 9 + 2  # clamp per read, alpha
+    alpha_reads = 2 if separate_xyz_holds_unread_outputs() else 0  # before 5.2 the alpha's u and v: dot products
+    assert clamp["ShaderNodeVectorMath"] - base["ShaderNodeVectorMath"] == 2 * 9 + 2 + alpha_reads  # clamp per read, alpha
 
 
 def test_sockets_follow_the_options():
