@@ -55,7 +55,8 @@ def osl_texture_flip_v():
 # reading an image or a small height group, the same tracer reading the procedural brick (the
 # brick wall's step tracer), the exact brick tracer (node_groups/brick_trace.py).
 EARLY_OUT_TRACERS = ("heightmap", "brick steps", "exact brick")
-EARLY_OUT_STEPS_BEFORE_5_2 = 32  # the most stages of a heightmap tracer's tree before 5.2
+# the most self-shadow samples of a heightmap tracer's early-out tree before 5.2 (Shadows: 16)
+EARLY_OUT_SHADOW_STEPS_BEFORE_5_2 = 16
 
 
 def cycles_early_out(tracer, steps, shadow_steps):
@@ -65,20 +66,20 @@ def cycles_early_out(tracer, steps, shadow_steps):
 
     Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
     one (black, "out of SVM stack space"). Measured on every bpy from 4.2 to 5.3 (the figures:
-    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits. Before, a tree
-    with self-shadow holds a shadow per stop and a heightmap tracer's tree grows by a slot per
-    stage, so there it is built without self-shadow only, for the heightmap tracer up to
-    ``EARLY_OUT_STEPS_BEFORE_5_2`` stages, for the exact brick at any cell count (its tree needs
-    what its chain needs), for the brick's step tracer never (its procedural height fills the
-    stack). The rest get the one chain: slower, the same image.
+    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits. Before, with the
+    groups' components read as dot products (:func:`separate_xyz_holds_unread_outputs`), a
+    tracer's tree needs the same slots at any stage count; the heightmap tracer's fits with
+    self-shadow (up to ``EARLY_OUT_SHADOW_STEPS_BEFORE_5_2`` samples), the brick tracers' only
+    without (a shadow per stop of the procedural brick fills the stack at some brick options).
+    The rest get the one chain: slower, the same image.
     """
     if tracer not in EARLY_OUT_TRACERS:
         raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
     if bpy.app.version >= (5, 2, 0):
         return True
-    if shadow_steps > 0:
-        return False
-    return tracer == "exact brick" or (tracer == "heightmap" and steps <= EARLY_OUT_STEPS_BEFORE_5_2)
+    if tracer == "heightmap":
+        return shadow_steps <= EARLY_OUT_SHADOW_STEPS_BEFORE_5_2
+    return shadow_steps == 0
 
 
 def separate_xyz_holds_unread_outputs():

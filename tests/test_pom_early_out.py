@@ -10,6 +10,7 @@ import pytest
 from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.addon import generators as gen
+from bumpkit.addon.bench.cost import BRICK_HEAVY
 from bumpkit.addon.generators.materials import SHADOW_SAMPLES
 from bumpkit.node_groups import pom
 from scenes import material_outputs
@@ -151,6 +152,36 @@ def test_the_most_shadow_samples_the_gate_allows_fit_cycles_stack(addon, capfd):
     assert problems == [] and material["bumpkit_note"].startswith("Tracing: exact bricks, 5 cell steps")
     assert sorted(material_outputs(material)) == ["CYCLES", "EEVEE"]
     _renders_the_one_chain_image(material, capfd)
+
+
+# 4.2's peak stack slots (over 255 for each with Separate XYZ reads): the one chain 131; the one
+# chain 201 (23 cell steps); the early-out tree 106
+HEAVIEST = {
+    "brick wall, step tracer": ("brick_wall", BRICK_HEAVY),
+    "brick wall, exact tracer": ("brick_wall", {"Tracing": "EXACT", "Depth": 0.03, "Shadow Steps": 4}),
+    "parallax": ("parallax", {"Max Steps": 128, "Refinement": "secant", "Shadows": True}),
+}
+
+
+@pytest.mark.parametrize("case", HEAVIEST)
+def test_the_heaviest_tracers_compile_and_render_lit(addon, capfd, case):
+    """The sidebar's heaviest tracers fit Cycles' SVM stack (a shader over it compiles empty and
+    renders black): before 5.2 because the groups read Separate XYZ components as dot products
+    (``compat.separate_xyz_holds_unread_outputs``); with the early-out tree where this Blender
+    builds it (``compat.cycles_early_out``), which renders the one chain's image."""
+    key, values = HEAVIEST[case]
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
+    light = render.sun((0.3, -0.4, -1.0), strength=3.0)
+    material, problems = gen.apply([plane], key, values, backend="NODES", light=light)
+    assert problems == []
+    if sorted(material_outputs(material)) == ["CYCLES", "EEVEE"]:
+        _renders_the_one_chain_image(material, capfd, resolution=(8, 8))
+        return
+    capfd.readouterr()
+    image = render.render(resolution=(8, 8)).combined
+    assert "out of SVM stack space" not in "".join(capfd.readouterr())
+    assert image[..., :3].max() > 0.05
 
 
 @pytest.mark.parametrize("stops, message", [
