@@ -31,7 +31,7 @@ def test_flake_count_follows_its_binomial_law():
     density, side, trials = 0.6, 4, 3000
     rng = np.random.default_rng(1)
     corners = rng.integers(-5000, 5000, size=(trials, 2)).astype(float)
-    counts = np.array([core.flake_count(c, side, density=density) for c in corners])
+    counts = core.flake_count(corners, side, density=density)
     law = core.count_law((0.0, 0.0), side, density)
     n = side * side
     mean, variance = n * density, n * density * (1 - density)
@@ -48,7 +48,7 @@ def test_flake_count_of_a_shifted_footprint_is_poisson_binomial():
     density, side, trials = 0.4, 2.5, 3000
     rng = np.random.default_rng(2)
     base = rng.integers(-5000, 5000, size=(trials, 2)).astype(float)
-    counts = np.array([core.flake_count(c + 0.3, side, density=density) for c in base])
+    counts = core.flake_count(base + 0.3, side, density=density)
     law = core.count_law((0.3, 0.3), side, density)
     assert np.isclose(law @ np.arange(len(law)), side * side * density)
     chi2, dof = _chi_square(counts, law, trials)

@@ -227,22 +227,23 @@ def relative_error(lobe, reference):
     return float(np.sqrt(np.mean(((lobe - reference) / reference) ** 2)))
 
 
-def seed_points(i0, i1, j0, j1, *, density, seed=0):
-    """Seed points (M, 2) in grid units of the grid cells i0..i1-1 × j0..j1-1, and their presence (M,)."""
-    i, j = np.meshgrid(np.arange(i0, i1, dtype=F), np.arange(j0, j1, dtype=F), indexing="xy")
-    key = np.stack([i.ravel(), j.ravel(), np.full(i.size, F(seed))], -1)
-    _, color = white_noise3(key)
-    return key[:, :2] + color[:, :2], color[:, 2] < F(density)
-
-
 def flake_count(corner, side, *, density, seed=0):
     """The number of present flakes whose seed point lies in the square footprint ``corner`` +
-    [0, side)² (grid units)."""
-    i0, j0 = int(np.floor(corner[0])), int(np.floor(corner[1]))
-    i1, j1 = int(np.floor(corner[0] + side)) + 1, int(np.floor(corner[1] + side)) + 1
-    points, present = seed_points(i0, i1, j0, j1, density=density, seed=seed)
-    inside = np.all((points >= corner) & (points < np.asarray(corner) + side), axis=1)
-    return int(np.count_nonzero(inside & present))
+    [0, side)² (grid units): an int for one corner (2,), an int array (N,) for corners (N, 2)."""
+    corners = np.asarray(corner, dtype=float)
+    first = np.floor(corners).astype(np.int64)[..., None, :]  # (..., 1, 2)
+    # the cells first .. first + span - 1 hold every seed point of the footprint; a seed point
+    # lies in its own cell, so the cells beyond floor(corner + side) never count
+    span = int(np.floor(side)) + 2
+    i, j = np.meshgrid(np.arange(span), np.arange(span), indexing="xy")
+    cells = first + np.stack([i.ravel(), j.ravel()], -1)  # (..., span², 2)
+    key = np.concatenate([cells.astype(F), np.full((*cells.shape[:-1], 1), F(seed))], -1)
+    _, color = white_noise3(key)
+    points, present = key[..., :2] + color[..., :2], color[..., 2] < F(density)
+    low = corners[..., None, :]
+    inside = np.all((points >= low) & (points < low + side), axis=-1)
+    counts = np.count_nonzero(inside & present, axis=-1)
+    return int(counts) if counts.ndim == 0 else counts
 
 
 def cell_probabilities(corner, side, density):
