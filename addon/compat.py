@@ -82,6 +82,38 @@ def cycles_early_out(tracer, steps, shadow_steps):
     return shadow_steps == 0
 
 
+# Cycles' SVM stack before 5.2 (peak slots per shader, 4.2's GLOG_v=5 compile summary) for the
+# brick wall's tracers, a rule fitted above the measurements. Exact brick tracer: 47 + 6 a cell step
+# (23 cells 185, 33 cells 245) and 4 to 7.3 a shadow sample (23 cells + 4 shadows 201, 5 cells + 24
+# shadows 252; 33 cells + 1 shadow 254, + 4 overflows), counted as 4 + 8 a sample; Camera Rays Only
+# adds 3 with self-shadow, 11 without (27 cells 220, 31 cells 244, 33 overflow), counted as 12.
+# Step tracer, at any stage count: 24 shadow samples 227 (230 camera rays only), 26 243, 28 253,
+# 30 overflow. Baked height: 32 samples 164, 48 228, 64 overflow.
+SVM_STACK_SLOTS = 255
+EXACT_BRICK_STACK = (47, 6, 4, 8, 12)  # slots: base, a cell step, self-shadow, a sample, camera rays only
+SHADOW_STEPS_BEFORE_5_2 = {"brick steps": 24, "heightmap": 48}
+
+
+def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=False):
+    """The most self-shadow samples, up to ``shadow_steps``, with which the brick wall's
+    ``tracer`` ("exact brick" with ``steps`` cell steps, "brick steps", or "heightmap": the
+    baked height) fits Cycles' SVM stack of this Blender; None when it does not fit even without
+    self-shadow. A shader over the stack compiles empty and renders black ("out of SVM stack
+    space"); from 5.2 every tracer fits.
+    """
+    if tracer not in EARLY_OUT_TRACERS:
+        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
+    if bpy.app.version >= (5, 2, 0):
+        return shadow_steps
+    if tracer != "exact brick":
+        return min(shadow_steps, SHADOW_STEPS_BEFORE_5_2[tracer])
+    base, per_cell, shadow, per_sample, camera_only = EXACT_BRICK_STACK
+    room = SVM_STACK_SLOTS - base - per_cell * steps - (camera_only if camera_rays_only else 0)
+    if room < 0:
+        return None
+    return min(shadow_steps, max(0, (room - shadow) // per_sample))
+
+
 def separate_xyz_holds_unread_outputs():
     """Whether Cycles' SVM gives every output of a Separate XYZ node a stack slot and keeps the
     slot of an output that no node reads until the shader ends (a slot per unrolled stage that

@@ -184,6 +184,37 @@ def test_the_heaviest_tracers_compile_and_render_lit(addon, capfd, case):
     assert image[..., :3].max() > 0.05
 
 
+EXTREMES = {"exact": {"Tracing": "EXACT", "Depth": 0.05, "Shadow Steps": 64},
+            "steps": {"Tracing": "STEPS", "Depth": 0.05, "Shadow Steps": 64, "Max Steps": 256},
+            "auto": {"Tracing": "AUTO", "Depth": 0.05, "Shadow Steps": 4}}
+
+
+@pytest.mark.parametrize("case", EXTREMES)
+def test_the_brick_walls_extreme_settings_fit_cycles_stack_or_say_what_changed(addon, capfd, case):
+    """The brick wall at the sidebar's extremes (Depth 0.05, Shadow Steps 64) renders lit and
+    without "out of SVM stack space" on every Blender: before 5.2 it lowers the shadow samples or
+    takes the step tracer where its stack would overflow, and the note says so; from 5.2 nothing
+    changes."""
+    plane = render.uv_plane(size=2.0)
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
+    light = render.sun((0.3, -0.4, -1.0), strength=3.0)
+    material, problems = gen.apply([plane], "brick_wall", EXTREMES[case], backend="NODES", light=light)
+    assert problems == []
+    capfd.readouterr()
+    image = render.render(resolution=(4, 4), samples=1).combined
+    assert "out of SVM stack space" not in "".join(capfd.readouterr())
+    assert image[..., :3].max() > 0.05
+    note = material["bumpkit_note"]
+    if bpy.app.version >= (5, 2, 0):
+        assert "stack" not in note and note.startswith("Tracing: exact" if case != "steps" else "Tracing: steps")
+    elif case == "auto":
+        assert note == ("Tracing: steps; exact bricks' 33 cell steps and 4 shadow steps do not fit: "
+                        "Cycles before Blender 5.2 has too little shader stack")
+    else:
+        assert note.endswith(f"; Shadow Steps 64 → {0 if case == 'exact' else 24}: Cycles before Blender 5.2 has "
+                             "too little shader stack for more"), note
+
+
 @pytest.mark.parametrize("stops, message", [
     ((4, 4), r"stops=\[4, 4\]: allowed are rising whole numbers 1 to 15 \(below max_steps\)"),
     ((16,), r"stops=\[16\]: allowed are rising whole numbers 1 to 15"),

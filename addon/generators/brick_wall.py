@@ -8,6 +8,7 @@ from ...node_groups import brick_wall as wall
 from ..core import brick as brick_core
 from ..core import pom as pom_core
 from ..core.params import Param
+from .. import compat
 from . import Choice, Generator
 from .materials import POM_SEARCH
 
@@ -30,16 +31,36 @@ TRACING = Choice("Tracing", (("AUTO", "Auto", "exact bricks where they apply (Be
                  "AUTO", "how the view ray finds the bricks")
 
 
+STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
+
+
 def tracing(values):
-    """The tracer that runs for ``values``, "exact" or "steps", and why (the sidebar's note)."""
+    """The tracer that runs for ``values``, "exact" or "steps", its self-shadow samples, and why
+    (the sidebar's note: one line more where Cycles' shader stack before 5.2 changed them)."""
     refusal = wall.exact_tracing_refusal({"bevel": values.get("Bevel", 0.0)},
                                          bake_size=0 if values.get(HEIGHT.name, HEIGHT.default) == "PROCEDURAL" else 1)
-    if values.get(TRACING.name, TRACING.default) == "STEPS":
-        return "steps", "Tracing: steps (linear search and refinement)"
-    if refusal:
-        return "steps", "Tracing: steps (exact bricks need Bevel 0 and the procedural height)"
-    steps = wall.exact_cell_steps(values[wall.DEPTH.name], brick_core.keyword_values(values))
-    return "exact", f"Tracing: exact bricks, {steps} cell steps (exact up to {wall.EXACT_VIEW_DEG:g}°)"
+    chosen = values.get(TRACING.name, TRACING.default)
+    shadow_steps = int(values.get(SHADOW_STEPS.name, SHADOW_STEPS.default))
+    baked = values.get(HEIGHT.name, HEIGHT.default) != "PROCEDURAL"
+    if chosen == "STEPS" or refusal:
+        why = "linear search and refinement" if chosen == "STEPS" else \
+            "exact bricks need Bevel 0 and the procedural height"
+        kind, note, cells = "steps", f"Tracing: steps ({why})", None
+    else:
+        cells = wall.exact_cell_steps(values[wall.DEPTH.name], brick_core.keyword_values(values))
+        kind, note = "exact", f"Tracing: exact bricks, {cells} cell steps (exact up to {wall.EXACT_VIEW_DEG:g}°)"
+    camera_rays_only = bool(values.get(CAMERA_RAYS_ONLY.name, CAMERA_RAYS_ONLY.default))
+    tracer = "heightmap" if baked else "exact brick" if kind == "exact" else "brick steps"
+    fitting = compat.cycles_stack_shadow_steps(tracer, cells, shadow_steps, camera_rays_only)
+    if kind == "exact" and fitting != shadow_steps:
+        steps_fitting = compat.cycles_stack_shadow_steps("brick steps", None, shadow_steps, camera_rays_only)
+        if fitting is None or (chosen == "AUTO" and steps_fitting == shadow_steps):
+            shadows = f" and {shadow_steps} shadow steps" if fitting is not None else ""
+            kind, note = "steps", f"Tracing: steps; exact bricks' {cells} cell steps{shadows} do not fit: {STACK_REASON}"
+            fitting = steps_fitting
+    if fitting != shadow_steps:
+        note += f"; Shadow Steps {shadow_steps} → {fitting}: {STACK_REASON} for more"
+    return kind, fitting, note
 
 
 def _validate(values, backend):
@@ -57,8 +78,7 @@ def _shown(values):
 
 def _build(material, values, backend, light):
     brick = brick_core.keyword_values(values)
-    shadow_steps = int(values[SHADOW_STEPS.name])
-    kind, note = tracing(values)
+    kind, shadow_steps, note = tracing(values)
     wall.build_brick_wall(
         material, depth=values[wall.DEPTH.name],
         min_steps=min(int(values[MIN_STEPS.name]), int(values[MAX_STEPS.name])),
