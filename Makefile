@@ -25,8 +25,9 @@ else
 endif
 
 OPENEXR_VERSION := 3.5.3
-# openjd-model validates the job bundles of `bumpkit farm`; openjd-cli runs them (tests, --run-local).
-DEV_PACKAGES := pytest==9.2.0 matplotlib==3.10.8 openjd-model==0.13.0 openjd-cli==0.8.0
+# openjd-model validates the job bundles of `bumpkit farm`; openjd-cli runs them (tests, --run-local);
+# pytest-xdist runs the tests in PYTEST_JOBS processes (see `test`).
+DEV_PACKAGES := pytest==9.2.0 pytest-xdist==3.9.0 matplotlib==3.10.8 openjd-model==0.13.0 openjd-cli==0.8.0
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.bumpkit-setup
@@ -49,9 +50,14 @@ $(STAMP): pyproject.toml Makefile
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	touch $@
 
-# wheels: the install test builds the extension zip, which bundles them
-test: setup wheels
-	$(PY) -m pytest tests $(PYTEST_ARGS)
+# Two test processes: on 2 cores the suite takes about half the time of one process (each test
+# has its own Blender state, so they share nothing but the built files, made here first);
+# PYTEST_JOBS=0 runs the tests in this process. wheels and assets: the install test builds the
+# extension zip, which bundles them.
+PYTEST_JOBS ?= 2
+
+test: setup wheels assets
+	$(PY) -m pytest tests -n $(PYTEST_JOBS) $(PYTEST_ARGS)
 
 demo: setup
 	$(PY) -m bumpkit render $(EXAMPLES) --out-dir out --format png
