@@ -59,6 +59,11 @@ EARLY_OUT_TRACERS = ("heightmap", "brick steps", "exact brick")
 EARLY_OUT_SHADOW_STEPS_BEFORE_5_2 = 16
 
 
+def _check_tracer(tracer):
+    if tracer not in EARLY_OUT_TRACERS:
+        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
+
+
 def cycles_early_out(tracer, steps, shadow_steps):
     """Whether a material gets Cycles' early-out tree of Mix Shaders (one Principled BSDF per stop
     of a tracer) beside EEVEE's one chain: for ``tracer`` (one of ``EARLY_OUT_TRACERS``) with
@@ -73,8 +78,7 @@ def cycles_early_out(tracer, steps, shadow_steps):
     without (a shadow per stop of the procedural brick fills the stack at some brick options).
     The rest get the one chain: slower, the same image.
     """
-    if tracer not in EARLY_OUT_TRACERS:
-        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
+    _check_tracer(tracer)
     if bpy.app.version >= (5, 2, 0):
         return True
     if tracer == "heightmap":
@@ -101,8 +105,7 @@ def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=Fals
     self-shadow. A shader over the stack compiles empty and renders black ("out of SVM stack
     space"); from 5.2 every tracer fits.
     """
-    if tracer not in EARLY_OUT_TRACERS:
-        raise ValueError(f"tracer={tracer!r}: allowed are {', '.join(map(repr, EARLY_OUT_TRACERS))}")
+    _check_tracer(tracer)
     if bpy.app.version >= (5, 2, 0):
         return shadow_steps
     if tracer != "exact brick":

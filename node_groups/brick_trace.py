@@ -273,11 +273,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
 
 def check_stops(stops, cell_steps):
     """Refuse ``stops`` that are not rising whole numbers from 0 to below ``cell_steps``."""
-    stops = list(stops)
-    if not (all(isinstance(k, int) and not isinstance(k, bool) and 0 <= k < cell_steps for k in stops)
-            and stops == sorted(set(stops))):
-        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 0 to {cell_steps - 1} "
-                         "(below the cell steps)")
+    pom.check_rising_stops(stops, 0, cell_steps, "the cell steps")
 
 
 def _stop_outputs(k, shadow_steps):

@@ -21,7 +21,7 @@ from ..addon.core import pom as pom_core
 from ..addon.core.params import Param
 from .brick import ensure as brick_group
 from .graph import Graph, aov_output
-from .pom import (CYCLES_CLOSURES, PRINCIPLED_CLOSURES, cone_map_image, early_out_shader,
+from .pom import (EARLY_OUT_BRANCHES, cone_map_image, early_out_shader,
                   early_out_stops as pom_early_out_stops, ensure as ensure_pom_group, remove_stale_cone_maps)
 from .tags import TAG
 
@@ -238,14 +238,14 @@ def exact_cell_steps(depth, brick_values):
 
 
 def _branches(camera_rays_only):
-    """Principled BSDFs Cycles' early-out tree may hold: one fewer beside the Camera Rays Only BSDF."""
-    return CYCLES_CLOSURES // PRINCIPLED_CLOSURES - int(bool(camera_rays_only))
+    """The Principled branches of Cycles' early-out tree: one fewer beside the Camera Rays Only BSDF."""
+    return EARLY_OUT_BRANCHES - int(bool(camera_rays_only))
 
 
 def early_out_stops(steps, camera_rays_only=False):
     """The stages before the last after which Cycles' shader of the exact tracer can stop
     (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
-    for the last stage within Cycles' closure count."""
+    for the last stage (:func:`_branches`)."""
     return tuple(range(0, min(_branches(camera_rays_only) - 1, steps)))
 
 

@@ -222,7 +222,6 @@ def remove_unused_images(names):
 
 
 def _interface(tree, *, depth_units, shadow_steps, lod, normal_scheme):
-    lod = core.check_lod(lod)
     add_socket(tree, "UV", "INPUT", "NodeSocketVector", description="surface UV of the chosen UV map")
     for param in (core.DEPTH, core.REFERENCE, core.MIN_STEPS):
         add_param(tree, param)
@@ -572,17 +571,23 @@ def _hit_normal(g, reads, frame, depth, tile, uv_hit, normal_scheme, get=None):
     return g.normalize(g.scale(t, lx) + g.scale(b, ly) + g.scale(n, lz))
 
 
+def check_rising_stops(stops, lowest, limit, limit_name):
+    """``stops`` as a tuple; refused unless rising whole numbers from ``lowest`` to below ``limit``."""
+    stops = list(stops)
+    if not (all(isinstance(k, int) and not isinstance(k, bool) and lowest <= k < limit for k in stops)
+            and stops == sorted(set(stops))):
+        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers {lowest} to {limit - 1} "
+                         f"(below {limit_name})")
+    return tuple(stops)
+
+
 def check_stops(stops, max_steps, spare_stages="freeze"):
     """Refuse ``stops`` that are not rising whole numbers from 1 to below ``max_steps``, or that
     come with spare stages other than frozen ones (either search)."""
-    stops = list(stops)
-    if not (all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k < max_steps for k in stops)
-            and stops == sorted(set(stops))):
-        raise ValueError(f"stops={stops!r}: allowed are rising whole numbers 1 to {max_steps - 1} "
-                         "(below max_steps)")
+    stops = check_rising_stops(stops, 1, max_steps, "max_steps")
     if stops and spare_stages != "freeze":
-        raise ValueError(f"stops={stops!r} with spare_stages={spare_stages!r}: allowed only with spare_stages 'freeze'")
-    return tuple(stops)
+        raise ValueError(f"stops={list(stops)!r} with spare_stages={spare_stages!r}: allowed only with spare_stages 'freeze'")
+    return stops
 
 
 def _stop_outputs(k, shadow_steps, normal_scheme):
@@ -717,16 +722,15 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     return TECHNIQUE.ensure(options, build_tracer, name)
 
 
-# Cycles' MAX_CLOSURE and a Principled BSDF's closure count (scene/graph.cpp,
-# ShaderGraph::get_num_closures). They size Cycles' closure allocation, summed over a shader's nodes
-# and capped at 64; they do not bound the branches of an early-out tree: a shading point allocates
-# only the closures of the branch it runs (12), so trees of 8 Principled branches and more render
-# the one chain's image bit for bit (tests/test_pom_early_out.py).
-CYCLES_CLOSURES = 64
-PRINCIPLED_CLOSURES = 12
+# The Principled branches of the brick wall's early-out trees: 4 stops and the last stage. Closures
+# do not bound them (Cycles sums a shader's closures, 12 a Principled BSDF, and caps the sum at 64
+# only to size the storage of a shading point, which holds the closures of the one branch it runs:
+# tests/test_pom_early_out.py renders 8 stops bit for bit); every branch costs compile time, and at
+# the brick's defaults nearly every ray hits before the second stop (docs/brick.md).
+EARLY_OUT_BRANCHES = 5
 
 
-def early_out_stops(max_steps, branches=CYCLES_CLOSURES // PRINCIPLED_CLOSURES):
+def early_out_stops(max_steps, branches=EARLY_OUT_BRANCHES):
     """``branches - 1`` stops spread evenly from a quarter of ``max_steps`` by eighths (32 steps:
     8, 12, 16, 20): the first placement, kept for the brick wall's tracers; the heightmap materials
     use the 4 stops of :func:`hit_stops`."""

@@ -37,11 +37,10 @@ STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
 def tracing(values):
     """The tracer that runs for ``values``, "exact" or "steps", its self-shadow samples, and why
     (the sidebar's note: one line more where Cycles' shader stack before 5.2 changed them)."""
-    refusal = wall.exact_tracing_refusal({"bevel": values.get("Bevel", 0.0)},
-                                         bake_size=0 if values.get(HEIGHT.name, HEIGHT.default) == "PROCEDURAL" else 1)
+    baked = values.get(HEIGHT.name, HEIGHT.default) != "PROCEDURAL"
+    refusal = wall.exact_tracing_refusal({"bevel": values.get("Bevel", 0.0)}, bake_size=int(baked))
     chosen = values.get(TRACING.name, TRACING.default)
     shadow_steps = int(values.get(SHADOW_STEPS.name, SHADOW_STEPS.default))
-    baked = values.get(HEIGHT.name, HEIGHT.default) != "PROCEDURAL"
     if chosen == "STEPS" or refusal:
         why = "linear search and refinement" if chosen == "STEPS" else \
             "exact bricks need Bevel 0 and the procedural height"
