@@ -100,7 +100,7 @@ package: setup wheels assets
 	$(BLENDER_EXT) build --source-dir . --output-dir $(DIST)
 	$(BLENDER_EXT) validate $(DIST)/bumpkit-$(VERSION).zip
 
-BENCHES := render dspatch normals pom brick sps patterns build cost flakes cone early_out lod
+BENCHES := render dspatch normals pom brick sps patterns build cost flakes cone early_out lod repeat
 
 # The full benches (tens of minutes on 2 cores), then the README tables made from their reports;
 # `make bench BENCHES=pom` runs one.

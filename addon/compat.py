@@ -126,6 +126,13 @@ def separate_xyz_holds_unread_outputs():
     return bpy.app.version < (5, 2, 0)
 
 
+def shader_repeat_zones():
+    """Whether shader node trees take a Repeat Zone (``GeometryNodeRepeatInput``/``Output``):
+    from 5.0 (checked on 5.0.1, 5.1, 5.2 and 5.3.0; 4.4 and 4.5 refuse the node, "Not a geometry
+    node tree"). Cycles unrolls a zone when it compiles the shader, EEVEE compiles a loop."""
+    return bpy.app.version >= (5, 0, 0)
+
+
 def vector_math_sign():
     """Whether the Vector Math node has the Sign operation (4.5 has it, 4.4 not)."""
     return "SIGN" in bpy.types.ShaderNodeVectorMath.bl_rna.properties["operation"].enum_items

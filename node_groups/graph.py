@@ -20,6 +20,8 @@ in it and a flat unrolled loop of N stages builds in O(N²). :meth:`Graph.repeat
 body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, and
 :meth:`Graph.call` reuses one group for steps that differ only in constants, so each tree
 stays small; renders compile the same nodes as the flat build (group nodes are inlined).
+From Blender 5.0 a repeat can be one Repeat Zone around one call of the step group
+(:attr:`Graph.zone_loops`): Cycles unrolls it when it compiles, EEVEE compiles a loop.
 """
 
 import hashlib
@@ -88,6 +90,9 @@ class Graph:
         self._separated = {}
         self._group_in = next((n for n in tree.nodes if n.bl_idname == "NodeGroupInput"), None)
         self._group_out = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
+        # the step groups (by name) whose repeats are one Repeat Zone each instead of unrolled
+        # groups: Blender 5.0+ only (compat.shader_repeat_zones)
+        self.zone_loops = set()
 
     # placement ----------------------------------------------------------------------------
     def _place(self, node, inputs):
@@ -214,12 +219,25 @@ class Graph:
         ``body(g, state, shared)`` builds one step into graph ``g`` from dicts of S and returns
         the next state: the keys of ``state``, plus any extra outputs (of the last step).
         ``shared`` holds the values every step reads; ``name`` and ``options`` as for
-        :meth:`call`. Numbers in ``state`` or ``shared`` become Value nodes.
+        :meth:`call`. Numbers in ``state`` or ``shared`` become Value nodes. A step group named
+        in ``zone_loops`` is called in a Repeat Zone of ``times`` iterations instead.
         """
         state = {key: self._socket_value(value) for key, value in state.items()}
         if times == 0:
             return state
         shared = {key: self._socket_value(value) for key, value in shared.items()}
+        step = self._step_group(name, options, body, state, shared)
+        if name in self.zone_loops:
+            return self._repeat_zone(times, step, state, shared)
+        result = state
+        for count in sorted(_powers_of_two(times), reverse=True):
+            carried = {key: result[key] for key in state}
+            node = self.node("ShaderNodeGroup", {**carried, **shared}, node_tree=_repeated_group(step, count))
+            result = self._outputs(node)
+        return result
+
+    def _step_group(self, name, options, body, state, shared):
+        """The group of one step of :meth:`repeat` (state and shared values as S)."""
         if set(state) & set(shared):
             raise ValueError(f"repeat {name!r}: state and shared values need distinct names, "
                              f"got {', '.join(state)} and {', '.join(shared)}")
@@ -232,13 +250,30 @@ class Graph:
             return result
 
         kinds = {key: _socket_type(value) for key, value in (*state.items(), *shared.items())}
-        step = _function_group(name, options, step_body, kinds)
-        result = state
-        for count in sorted(_powers_of_two(times), reverse=True):
-            carried = {key: result[key] for key in state}
-            node = self.node("ShaderNodeGroup", {**carried, **shared}, node_tree=_repeated_group(step, count))
-            result = self._outputs(node)
-        return result
+        return _function_group(name, options, step_body, kinds)
+
+    def _repeat_zone(self, times, step, state, shared):
+        """``times`` calls of the group ``step`` in one Repeat Zone (Blender 5.0+): the state
+        values and the step's extra outputs are its items (an extra one starts at zero, as the
+        zone needs a value before the first step), the shared values come from outside it."""
+        zone_in = self.tree.nodes.new("GeometryNodeRepeatInput")
+        zone_out = self.tree.nodes.new("GeometryNodeRepeatOutput")
+        zone_in.label = zone_out.label = step.name
+        zone_in.pair_with_output(zone_out)
+        outputs = [item for item in step.interface.items_tree if item.in_out == "OUTPUT"]
+        for item in outputs:
+            zone_out.repeat_items.new(ZONE_ITEM_TYPES[item.socket_type], item.name)
+        self._connect(times, zone_in.inputs["Iterations"])
+        for item in outputs:
+            self._connect(state.get(item.name, 0.0), zone_in.inputs[item.name])
+        self._place(zone_in, list(state.values()))
+        inside = {key: S(self, zone_in.outputs[key]) for key in state}
+        node = self.node("ShaderNodeGroup", {**inside, **shared}, node_tree=step)
+        node[ZONE_ITERATIONS] = times  # what a render compiles: count_nodes
+        for item in outputs:
+            self._connect(S(self, node.outputs[item.name]), zone_out.inputs[item.name])
+        self._place(zone_out, [S(self, node.outputs[0])])
+        return {item.name: S(self, zone_out.outputs[item.name]) for item in outputs}
 
     def _outputs(self, node):
         return {socket.name: S(self, socket) for socket in node.outputs}
@@ -403,6 +438,8 @@ def aov_output(tree, socket, name):
 
 
 INLINE_TAG = "bumpkit_inline"  # on the groups of Graph.call and Graph.repeat: nodes of their user
+ZONE_ITERATIONS = "bumpkit_zone_iterations"  # on the step's Group node in a Repeat Zone: its iterations
+ZONE_ITEM_TYPES = {"NodeSocketFloat": "FLOAT", "NodeSocketVector": "VECTOR"}  # interface socket → zone item
 
 
 def _socket_type(value):
@@ -475,7 +512,8 @@ def count_nodes(tree, *, recursive=True):
 
     The groups of :meth:`Graph.call` and :meth:`Graph.repeat` count as the nodes they hold, at
     each use (their group nodes and Group Input/Output nodes are not counted), also with
-    ``recursive=False``: the same figures as built flat, which is what a render compiles.
+    ``recursive=False``: the same figures as built flat, which is what a render compiles; the
+    step in a Repeat Zone counts once per iteration (Cycles unrolls the zone).
     """
     counts = {}
 
@@ -486,7 +524,8 @@ def count_nodes(tree, *, recursive=True):
     for node in tree.nodes:
         inner = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
         if inner is not None and inner.get(INLINE_TAG):
-            add(count_nodes(inner, recursive=recursive))
+            inside = count_nodes(inner, recursive=recursive)
+            add({key: value * node.get(ZONE_ITERATIONS, 1) for key, value in inside.items()})
             continue
         if tree.get(INLINE_TAG) and node.bl_idname in ("NodeGroupInput", "NodeGroupOutput"):
             continue

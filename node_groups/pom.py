@@ -605,8 +605,12 @@ def _stop_outputs(k, shadow_steps, normal_scheme):
 
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-          interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+          interpolation="Linear", spare_stages="freeze", search="linear", stops=(), repeat_zone=False):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
+
+    ``repeat_zone`` (Blender 5.0+, the linear search): the linear search's stages (each run of
+    them between stops) as one Repeat Zone around one call of the stage group instead of the
+    unrolled groups; the same image (Cycles unrolls the zone), measured in docs/tracing.md.
 
     ``stops`` (rising stage numbers below ``max_steps``; frozen spare stages, either search):
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
@@ -617,6 +621,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
+    repeat_zone = check_repeat_zone(repeat_zone, search)
     lod = core.check_lod(lod)
     source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
@@ -624,6 +629,8 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
         for name, kind, description in _stop_outputs(k, shadow_steps, normal_scheme):
             add_socket(tree, name, "OUTPUT", kind, description=description)
     g = Graph(tree)
+    if repeat_zone:
+        g.zone_loops.add(STAGE_GROUP_NAME)
     uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
 
     # the view ray in tangent space and its parallax p (UV per unit of height)
@@ -692,16 +699,19 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=(),
+           repeat_zone=False):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
-    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` as :func:`build`."""
+    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` and
+    ``repeat_zone`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
+    repeat_zone = check_repeat_zone(repeat_zone, search)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
         _height_source(height, interpolation, clamp_uv, search)  # refuses a group before anything is built
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
@@ -711,13 +721,13 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
-                   **({"stops": list(stops)} if stops else {}))
+                   **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-              spare_stages=spare_stages, search=search, stops=stops)
+              spare_stages=spare_stages, search=search, stops=stops, repeat_zone=repeat_zone)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
 
@@ -776,6 +786,24 @@ def early_out_shader(g, trace, stops, shade, last):
     for k in reversed(stops):
         shader = g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, f"Go {k}"), 1: shade(k), 2: shader}), "Shader")
     return shader
+
+
+def check_repeat_zone(repeat_zone, search="linear"):
+    """Refuse a Repeat Zone search where this Blender has none (before 5.0) or for the cone search."""
+    from ..addon import compat
+
+    if not repeat_zone:
+        return False
+    if repeat_zone is not True:
+        raise ValueError(f"repeat_zone={repeat_zone!r}: allowed are True and False")
+    if not compat.shader_repeat_zones():
+        import bpy
+
+        raise ValueError(f"repeat_zone=True: allowed from Blender 5.0 (this is {bpy.app.version_string}); "
+                         "shader node trees before have no Repeat Zone")
+    if search != "linear":
+        raise ValueError(f"repeat_zone=True with search={search!r}: allowed only with search 'linear'")
+    return True
 
 
 def _check_search(search, spare_stages):

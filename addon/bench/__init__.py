@@ -43,6 +43,7 @@ TECHNIQUES = {
     "cone": ".cone",
     "early_out": ".early_out",
     "lod": ".lod",
+    "repeat": ".repeat",
 }
 
 
