@@ -799,7 +799,7 @@ def check_repeat_zone(repeat_zone, search="linear"):
     if not compat.shader_repeat_zones():
         import bpy
 
-        raise ValueError(f"repeat_zone=True: allowed from Blender 5.0 (this is {bpy.app.version_string}); "
+        raise ValueError(f"repeat_zone=True: allowed from Blender 5.0 (this is {bpy.app.version_string.split()[0]}); "
                          "shader node trees before have no Repeat Zone")
     if search != "linear":
         raise ValueError(f"repeat_zone=True with search={search!r}: allowed only with search 'linear'")
