@@ -788,6 +788,17 @@ def early_out_shader(g, trace, stops, shade, last):
     return shader
 
 
+def use_repeat_zone(search="linear"):
+    """Whether the sidebar's tracers run the linear search in Repeat Zones: wherever Blender has
+    them (5.0+). EEVEE compiles the zone as one loop, so its first render stays near its 32-step
+    time at any step count (128 steps: a fifth of the unrolled stages' time on 5.3, a ninth on
+    5.0); Cycles unrolls the zone into the unrolled stages' nodes, so its renders are the same
+    (``bench repeat``, docs/tracing.md)."""
+    from ..addon import compat
+
+    return search == "linear" and compat.shader_repeat_zones()
+
+
 def check_repeat_zone(repeat_zone, search="linear"):
     """Refuse a Repeat Zone search where this Blender has none (before 5.0) or for the cone search."""
     from ..addon import compat

@@ -239,7 +239,7 @@ RAYTRACED_PATTERN = Generator(
 # Heightmap tracing: parallax occlusion and relief mapping (thesis §3.4)
 
 # The sidebar caps the unrolled stages lower than the tracer allows: each stage is built per material.
-POM_STEPS = replace(pom_core.STEPS, max=128, description="linear steps at grazing views (unrolled)")
+POM_STEPS = replace(pom_core.STEPS, max=128, description="linear steps at grazing views")
 POM_REFINEMENT = Choice("Refinement", (("none", "None", "linear search only"),
                                        ("pom", "POM", "interpolate the last two samples"),
                                        ("binary", "Relief (binary)", "4 halvings: relief mapping"),
@@ -291,7 +291,8 @@ def _traced_material(material, height, values, light, *, texel_image=None, texel
         source, name=f"Bumpkit POM ({material.name})", max_steps=int(values["Max Steps"]),
         refinement=values["Refinement"], refine_steps=4, clamp_uv=clamp_uv,
         shadow_steps=SHADOW_SAMPLES if shadows else 0, normal_scheme=values["Normals"], interpolation="Linear",
-        uv_map="", search=search, stops=stops)  # "": the object's active UV map, whatever its name
+        uv_map="", search=search, stops=stops,  # "": the object's active UV map, whatever its name
+        repeat_zone=pom.use_repeat_zone(search))
     pom.remove_stale_cone_maps(material.name, keep=source)
     tree = material.node_tree
     shader, _ = _principled(tree)

@@ -1,0 +1,121 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The linear search as a Repeat Zone (``pom.ensure(repeat_zone=True)``, Blender 5.0+): the image
+of the unrolled stages in either engine (those are golden-tested against numpy and OSL in
+test_pom_render.py), and refused where shader trees have no zones."""
+
+import bpy
+import numpy as np
+import pytest
+
+from bumpkit import render
+from bumpkit.addon import compat
+from bumpkit.node_groups import pom
+from bumpkit.addon.bench.build import node_figures
+
+needs_zones = pytest.mark.skipif(not compat.shader_repeat_zones(), reason="shader Repeat Zones need Blender 5.0")
+
+LIGHT = (0.6, 0.3, 0.75)
+# every state the zone carries: h and f with the UV of the last stage (refinement none), the
+# bracket width (halving spare stages), runs of stages between stops; shadow, normals, clamping
+CASES = {
+    "none8": dict(max_steps=8, refinement="none"),
+    "halve16": dict(max_steps=16, refinement="pom", spare_stages="halve"),
+    "secant24-shadow-normal-clamp": dict(max_steps=24, refinement="secant", refine_steps=3, shadow_steps=6,
+                                         normal_scheme=4, clamp_uv=True),
+    "stops16": dict(max_steps=16, refinement="secant", refine_steps=2, stops=(2, 5, 9)),
+}
+OUTPUTS = {"h": "Height", "nrm": "Normal", "sh": "Shadow", "al": "Alpha", "uv5": "UV 5"}
+
+
+def _scene(repeat_zone):
+    """Each case's tracer on its own plane, seen in perspective (view angles of about 35° to 80°,
+    so rays take many step counts and hit at many stages): its UV emitted, the rest as AOVs."""
+    render.reset()
+    height = pom.demo_height_group()
+    for index, (name, options) in enumerate(CASES.items()):
+        plane = render.uv_plane(size=1.0, name=name, location=((index % 2) - 0.5, 0.5 - index // 2, 0.0))
+        material, tree, emission = render.emission_material(name, obj=plane)
+        group = pom.ensure(height, name=f"POM {name}", repeat_zone=repeat_zone, **options)
+        node = pom.node(tree, group)
+        node.inputs["Depth"].default_value = 0.08
+        node.inputs["Min Steps"].default_value = 3
+        if "Light Direction" in node.inputs:
+            node.inputs["Light Direction"].default_value = LIGHT
+        tree.links.new(node.outputs["UV"], emission.inputs["Color"])
+        for aov, output in OUTPUTS.items():
+            render.aov_output(tree, node.outputs[output if output in node.outputs else "UV"], aov)
+    render.camera_perspective(58.0, distance=2.9, fov_deg=40.0)
+
+
+def _render(engine, repeat_zone):
+    _scene(repeat_zone)
+    aovs = {aov: "VALUE" if output in ("Height", "Shadow", "Alpha") else "COLOR" for aov, output in OUTPUTS.items()}
+    result = render.render(aovs=aovs, engine=engine, resolution=(96, 48))
+    return {"uv": result.combined, **result.aovs}
+
+
+@needs_zones
+def test_zone_renders_the_unrolled_image(engine):
+    """Every output of every case, bit for bit: Cycles unrolls the zone into the unrolled stages'
+    nodes; EEVEE compiles a loop of the same operations."""
+    unrolled = _render(engine, False)
+    zoned = _render(engine, True)
+    covered = unrolled["uv"][..., 3] > 0
+    assert covered.mean() > 0.5
+    for name in unrolled:
+        assert np.isfinite(zoned[name]).all(), name
+        off = zoned[name] != unrolled[name]
+        assert not off.any(), f"{name}: {np.abs(zoned[name] - unrolled[name]).max()} off at {off.sum()} values"
+
+
+@needs_zones
+def test_zone_group_holds_one_stage_per_run_of_stages():
+    """One zone per run of stages between stops, Max Steps iterations in all, one call of the
+    stage group in each; fewer nodes stored than the unrolled group's, the same compiled (two zone
+    nodes more per run)."""
+    height = pom.demo_height_group()
+    options = dict(max_steps=64, refinement="secant", refine_steps=3, stops=(8, 20))
+    zoned = pom.ensure(height, name="zoned", repeat_zone=True, **options)
+    unrolled = pom.ensure(height, name="unrolled", **options)
+    starts = [n for n in zoned.nodes if n.bl_idname == "GeometryNodeRepeatInput"]
+    assert sorted(n.inputs["Iterations"].default_value for n in starts) == [8, 12, 44]
+    for start in starts:
+        (stage,) = {link.to_node for socket in start.outputs for link in socket.links}
+        assert stage.node_tree.name.startswith(pom.STAGE_GROUP_NAME)
+    assert not any(n.bl_idname == "GeometryNodeRepeatInput" for n in unrolled.nodes)
+    (zoned_compiled, zoned_stored), (unrolled_compiled, unrolled_stored) = \
+        (node_figures(tree, skip={height.name}) for tree in (zoned, unrolled))
+    assert zoned_stored < unrolled_stored
+    assert zoned_compiled == unrolled_compiled + 2 * len(starts)
+    assert pom.ensure(height, name="zoned", repeat_zone=True, **options) == zoned  # reused
+    assert pom.ensure(height, name="zoned", **options).get("bumpkit_options") == unrolled.get("bumpkit_options")
+
+
+def test_zone_refused_where_shader_trees_have_none():
+    """Before 5.0 a Repeat Zone search is refused with one line and builds nothing; from 5.0 the
+    cone search refuses it (its stages are not zoned)."""
+    before = set(bpy.data.node_groups.keys())
+    if compat.shader_repeat_zones():
+        assert bpy.app.version >= (5, 0, 0)
+        with pytest.raises(ValueError, match=r"^repeat_zone=True with search='cone': allowed only with search"):
+            pom.check_repeat_zone(True, "cone")
+    else:
+        refusal = r"^repeat_zone=True: allowed from Blender 5\.0 \(this is 4\.\d+\.\d+\); shader node trees before"
+        with pytest.raises(ValueError, match=refusal):
+            pom.ensure(max_steps=16, repeat_zone=True)
+        assert set(bpy.data.node_groups.keys()) <= before | {"Bumpkit Demo Height"}
+    with pytest.raises(ValueError, match=r"^repeat_zone='yes': allowed are True and False$"):
+        pom.check_repeat_zone("yes")
+
+
+def test_sidebar_parallax_zones_its_linear_search_where_blender_has_zones(addon):
+    """The Parallax material's tracer: its runs of stages are zones of Max Steps iterations in all
+    from 5.0, and there are none before."""
+    from bumpkit.addon import generators as gen
+
+    plane = render.uv_plane(size=2.0)
+    material, problems = gen.apply([plane], "parallax", {"Max Steps": 24}, backend="NODES")
+    assert problems == []
+    group = bpy.data.node_groups[f"Bumpkit POM ({material.name})"]
+    starts = [n for n in group.nodes if n.bl_idname == "GeometryNodeRepeatInput"]
+    assert sum(n.inputs["Iterations"].default_value for n in starts) == (24 if compat.shader_repeat_zones() else 0)
