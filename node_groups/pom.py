@@ -2,8 +2,9 @@
 """Heightmap tracing as a shader node group: POM and relief mapping, unrolled (thesis §3.4).
 
 The numpy twin is :mod:`bumpkit.addon.core.pom`; its docstring states the algorithm, this
-builder spells out the same operations stage by stage. Shader node trees cannot loop, so the
-linear search is ``max_steps`` identical stages; the view-dependent step count only changes
+builder spells out the same operations stage by stage. Shader node trees before Blender 5.0
+cannot loop, so the linear search is ``max_steps`` identical stages (from 5.0 they can be one
+Repeat Zone, ``repeat_zone``, which Cycles unrolls alike); the view-dependent step count only changes
 the step size, and a stage whose ray is already at or below the surface keeps its state. A
 stage (like a refinement step or a shadow sample) is built once into a group that every tracer
 with the same height source shares (``Graph.repeat`` and ``Graph.call``), so a rebuild stays
