@@ -250,3 +250,40 @@ def readme_tables(report):
               f"Cycles {RESOLUTION[0]}² s", "Cycles CPU s", f"Cycles {COMPILE_RESOLUTION[0]}² s",
               "EEVEE first render s", "image difference"]
     return {"layouts": markdown_table(header, lines)}
+
+
+def plot(report, png):
+    """EEVEE's first render and Cycles' CPU time against the step count, a line per Blender and
+    layout; ``None`` without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    from ..files import atomic_output
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
+    lines = {}
+    for r in report["rows"]:
+        lines.setdefault((r["params"]["blender"], r["variant"]), []).append(r)
+    for (blender, variant), rows_ in sorted(lines.items()):
+        steps = [r["params"]["steps"] for r in rows_]
+        style = "-o" if variant.endswith("zone") else "--s"
+        for ax, metric in zip(axes, ("eevee_seconds", "cycles_cpu_seconds")):
+            ax.plot(steps, [r["metrics"][metric] for r in rows_], style, label=f"{blender} {variant}")
+    for ax, title in zip(axes, ("EEVEE first render (s)", f"Cycles CPU time, {RESOLUTION[0]}² (s)")):
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("Max Steps")
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    quick = " (quick)" if report["quick"] else ""
+    figure.suptitle(f"repeat{quick}: the linear search as a Repeat Zone against unrolled stages\n{report['machine']}",
+                    fontsize=9)
+    figure.tight_layout()
+    with atomic_output(png) as tmp:
+        figure.savefig(tmp, format="png")
+    plt.close(figure)
+    return png
