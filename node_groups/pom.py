@@ -2,8 +2,9 @@
 """Heightmap tracing as a shader node group: POM and relief mapping, unrolled (thesis §3.4).
 
 The numpy twin is :mod:`bumpkit.addon.core.pom`; its docstring states the algorithm, this
-builder spells out the same operations stage by stage. Shader node trees cannot loop, so the
-linear search is ``max_steps`` identical stages; the view-dependent step count only changes
+builder spells out the same operations stage by stage. Shader node trees before Blender 5.0
+cannot loop, so the linear search is ``max_steps`` identical stages (from 5.0 they can be one
+Repeat Zone, ``repeat_zone``, which Cycles unrolls alike); the view-dependent step count only changes
 the step size, and a stage whose ray is already at or below the surface keeps its state. A
 stage (like a refinement step or a shadow sample) is built once into a group that every tracer
 with the same height source shares (``Graph.repeat`` and ``Graph.call``), so a rebuild stays
@@ -605,8 +606,12 @@ def _stop_outputs(k, shadow_steps, normal_scheme):
 
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-          interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+          interpolation="Linear", spare_stages="freeze", search="linear", stops=(), repeat_zone=False):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
+
+    ``repeat_zone`` (Blender 5.0+, the linear search): the linear search's stages (each run of
+    them between stops) as one Repeat Zone around one call of the stage group instead of the
+    unrolled groups; the same image (Cycles unrolls the zone), measured in docs/tracing.md.
 
     ``stops`` (rising stage numbers below ``max_steps``; frozen spare stages, either search):
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
@@ -617,6 +622,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
+    repeat_zone = check_repeat_zone(repeat_zone, search)
     lod = core.check_lod(lod)
     source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
@@ -624,6 +630,8 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
         for name, kind, description in _stop_outputs(k, shadow_steps, normal_scheme):
             add_socket(tree, name, "OUTPUT", kind, description=description)
     g = Graph(tree)
+    if repeat_zone:
+        g.zone_loops.add(STAGE_GROUP_NAME)
     uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
 
     # the view ray in tangent space and its parallax p (UV per unit of height)
@@ -692,16 +700,19 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=(),
+           repeat_zone=False):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
-    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` as :func:`build`."""
+    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` and
+    ``repeat_zone`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
+    repeat_zone = check_repeat_zone(repeat_zone, search)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
         _height_source(height, interpolation, clamp_uv, search)  # refuses a group before anything is built
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
@@ -711,13 +722,13 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
-                   **({"stops": list(stops)} if stops else {}))
+                   **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-              spare_stages=spare_stages, search=search, stops=stops)
+              spare_stages=spare_stages, search=search, stops=stops, repeat_zone=repeat_zone)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
 
@@ -776,6 +787,35 @@ def early_out_shader(g, trace, stops, shade, last):
     for k in reversed(stops):
         shader = g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, f"Go {k}"), 1: shade(k), 2: shader}), "Shader")
     return shader
+
+
+def use_repeat_zone(search="linear"):
+    """Whether the sidebar's tracers run the linear search in Repeat Zones: wherever Blender has
+    them (5.0+). EEVEE compiles the zone as one loop, so its first render stays near its 32-step
+    time at any step count (128 steps: a fifth of the unrolled stages' time on 5.3, a ninth on
+    5.0); Cycles unrolls the zone into the unrolled stages' nodes, so its renders are the same
+    (``bench repeat``, docs/tracing.md)."""
+    from ..addon import compat
+
+    return search == "linear" and compat.shader_repeat_zones()
+
+
+def check_repeat_zone(repeat_zone, search="linear"):
+    """Refuse a Repeat Zone search where this Blender has none (before 5.0) or for the cone search."""
+    from ..addon import compat
+
+    if not repeat_zone:
+        return False
+    if repeat_zone is not True:
+        raise ValueError(f"repeat_zone={repeat_zone!r}: allowed are True and False")
+    if not compat.shader_repeat_zones():
+        import bpy
+
+        raise ValueError(f"repeat_zone=True: allowed from Blender 5.0 (this is {bpy.app.version_string.split()[0]}); "
+                         "shader node trees before have no Repeat Zone")
+    if search != "linear":
+        raise ValueError(f"repeat_zone=True with search={search!r}: allowed only with search 'linear'")
+    return True
 
 
 def _check_search(search, spare_stages):
