@@ -16,7 +16,11 @@ the editor. Infrastructure only: the techniques live in their own builder module
 
 Build time: every edit of a node tree through the Python API (a new node, a link, a property)
 makes Blender update the whole tree, so an edit costs time in proportion to the nodes already
-in it and a flat unrolled loop of N stages builds in O(N²). :meth:`Graph.repeat` builds a loop
+in it and a flat unrolled loop of N stages builds in O(N²). While :func:`ensure_group` builds a
+group, node locations wait for one ``foreach_set`` at the end of the build, constant inputs are
+written one node at a time by ``foreach_set`` (a write that updates nothing) and a property is
+written only when it differs from the new node's own value: only new nodes, links and group
+interfaces update the tree. :meth:`Graph.repeat` builds a loop
 body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, and
 :meth:`Graph.call` reuses one group for steps that differ only in constants, so each tree
 stays small; renders compile the same nodes as the flat build (group nodes are inlined).
@@ -86,6 +90,7 @@ class Graph:
 
     def __init__(self, tree):
         self.tree = tree
+        self._layout = _layouts_building.get(tree.as_pointer()) or _Layout(deferred=False)
         self._column_rows = {}
         self._separated = {}
         self._group_in = next((n for n in tree.nodes if n.bl_idname == "NodeGroupInput"), None)
@@ -96,24 +101,26 @@ class Graph:
 
     # placement ----------------------------------------------------------------------------
     def _place(self, node, inputs):
-        column = 1 + max((self._column_of(s.socket.node) for s in inputs if isinstance(s, S)), default=0)
+        column = 1 + max((self._layout.column_of(s.socket.node) for s in inputs if isinstance(s, S)), default=0)
         row = self._column_rows.get(column, 0)
         self._column_rows[column] = row + 1
-        node.location = (column * self.COLUMN, -row * self.ROW)
-        node["bumpkit_column"] = column
-
-    @staticmethod
-    def _column_of(node):
-        return node.get("bumpkit_column", 0)
+        self._layout.place(node, (column * self.COLUMN, -row * self.ROW), column)
 
     # wiring -------------------------------------------------------------------------------
+    def _wire(self, sockets, pairs):
+        """Link each S of ``pairs`` (socket, value) to its socket and set the other values, those
+        of one socket collection ``sockets`` (a node's inputs) in one write."""
+        constants = []
+        for socket, value in pairs:
+            if isinstance(value, S):
+                self.tree.links.new(value.socket, socket)
+            elif value is not None:
+                constants.append((socket, value))
+        if constants:
+            _set_values(sockets, constants, batched=self._layout.deferred)
+
     def _connect(self, value, socket):
-        if isinstance(value, S):
-            self.tree.links.new(value.socket, socket)
-        elif value is not None:
-            if socket.type in ("VECTOR", "RGBA") and not hasattr(value, "__len__"):
-                value = (value,) * len(socket.default_value)
-            socket.default_value = value
+        self._wire(socket.node.inputs, [(socket, value)])
 
     def node(self, bl_idname, inputs=(), *, label=None, **properties):
         """A node of type ``bl_idname``; ``inputs`` maps input names or indices to values/sockets.
@@ -122,13 +129,12 @@ class Graph:
         """
         node = self.tree.nodes.new(bl_idname)
         for key, value in properties.items():
-            setattr(node, key, value)
+            _set_property(node, key, value, batched=self._layout.deferred)
         if label:
             node.label = label
         items = inputs.items() if isinstance(inputs, dict) else enumerate(inputs)
         items = list(items)
-        for key, value in items:
-            self._connect(value, node.inputs[key])
+        self._wire(node.inputs, [(node.inputs[key], value) for key, value in items])
         self._place(node, [v for _, v in items])
         return node
 
@@ -143,15 +149,13 @@ class Graph:
     def vmath(self, operation, a, b=None, c=None):
         """Vector Math; scalar results (DOT_PRODUCT, LENGTH, DISTANCE) come from the Value output."""
         node = self.tree.nodes.new("ShaderNodeVectorMath")
-        node.operation = operation
+        _set_property(node, "operation", operation, batched=self._layout.deferred)
         vector_inputs = [s for s in node.inputs if s.type == "VECTOR"]
         operands = [v for v in (a, b, c) if v is not None]
         if operation == "SCALE":
-            self._connect(a, node.inputs[0])
-            self._connect(b, node.inputs["Scale"])
+            self._wire(node.inputs, [(node.inputs[0], a), (node.inputs["Scale"], b)])
         else:
-            for value, socket in zip(operands, vector_inputs):
-                self._connect(value, socket)
+            self._wire(node.inputs, list(zip(vector_inputs, operands)))
         self._place(node, operands)
         scalar = operation in ("DOT_PRODUCT", "LENGTH", "DISTANCE")
         return self.out(node, "Value" if scalar else "Vector")
@@ -168,18 +172,16 @@ class Graph:
 
     def value(self, number, label=None):
         node = self.node("ShaderNodeValue", label=label)
-        node.outputs[0].default_value = number
+        self._wire(node.outputs, [(node.outputs[0], number)])
         return self.out(node)
 
     def mix(self, factor, a, b):
         """(1 - factor)·a + factor·b for floats or vectors (a Mix node)."""
         vector = any(isinstance(v, S) and v.is_vector for v in (a, b))
         node = self.tree.nodes.new("ShaderNodeMix")
-        node.data_type = "VECTOR" if vector else "FLOAT"
+        _set_property(node, "data_type", "VECTOR" if vector else "FLOAT", batched=self._layout.deferred)
         sockets = [s for s in node.inputs if s.enabled]
-        self._connect(factor, sockets[0])
-        self._connect(a, sockets[1])
-        self._connect(b, sockets[2])
+        self._wire(node.inputs, list(zip(sockets, (factor, a, b))))
         self._place(node, [factor, a, b])
         return S(self, next(s for s in node.outputs if s.enabled))
 
@@ -285,15 +287,14 @@ class Graph:
     def input(self, name):
         if self._group_in is None:
             self._group_in = self.tree.nodes.new("NodeGroupInput")
-            self._group_in.location = (0.0, 0.0)
+            self._layout.place(self._group_in, (0.0, 0.0))
         return S(self, self._group_in.outputs[name])
 
     def output(self, name, value):
         if self._group_out is None:
             self._group_out = self.tree.nodes.new("NodeGroupOutput")
         self._connect(value, self._group_out.inputs[name])
-        column = 1 + max((self._column_of(n) for n in self.tree.nodes), default=0)
-        self._group_out.location = (column * self.COLUMN, 0.0)
+        self._layout.place(self._group_out, ((1 + self._layout.deepest) * self.COLUMN, 0.0))
 
     def image(self, image, vector, *, interpolation="Linear", extension="REPEAT"):
         """An Image Texture node reading ``image`` at ``vector`` (UV); returns its Color as S.
@@ -304,6 +305,101 @@ class Graph:
         node = self.node("ShaderNodeTexImage", [vector], image=image, interpolation=interpolation,
                          extension=extension)
         return self.out(node, "Color")
+
+
+# Writes into a tree that ensure_group is building: each RNA write of a node location, a socket
+# value or a node property updates the whole tree (Blender's node tree update, in time
+# proportional to its nodes and sockets), a foreach_set updates nothing. False writes each at
+# once through RNA: the reference the tests compare the built trees with.
+batch_writes = True
+
+_layouts_building = {}  # tree pointer → _Layout of each tree ensure_group is building
+
+
+class _Layout:
+    """The columns of a tree's nodes (their depth in the graph, which places the nodes read
+    them) and, while ``deferred``, their locations, which :meth:`write` sets in one write."""
+
+    def __init__(self, deferred):
+        self.deferred = deferred
+        self.columns = {}  # node pointer → column
+        self.locations = {}  # node pointer → (x, y), while deferred
+        self.deepest = 0
+
+    def column_of(self, node):
+        return self.columns.get(node.as_pointer(), 0)
+
+    def place(self, node, location, column=None):
+        if column is not None:
+            self.columns[node.as_pointer()] = column
+            self.deepest = max(self.deepest, column)
+        if self.deferred:
+            self.locations[node.as_pointer()] = location
+        else:
+            node.location = location
+
+    def location_of(self, node):
+        return self.locations.get(node.as_pointer(), tuple(node.location))
+
+    def forget(self, node):
+        """Before ``node`` is removed (a new node may take its address)."""
+        self.columns.pop(node.as_pointer(), None)
+        self.locations.pop(node.as_pointer(), None)
+
+    def write(self, tree):
+        """Every deferred location of ``tree``'s nodes in one ``foreach_set``."""
+        if not self.locations:
+            return
+        nodes = tree.nodes
+        flat = [0.0] * (2 * len(nodes))
+        nodes.foreach_get("location", flat)
+        for i, node in enumerate(nodes):
+            location = self.locations.get(node.as_pointer())
+            if location is not None:
+                flat[2 * i:2 * i + 2] = location
+        nodes.foreach_set("location", flat)
+
+
+_FLOAT_SOCKETS = ("VALUE", "VECTOR", "RGBA", "ROTATION")  # default values of floats only
+
+
+def _set_values(sockets, constants, *, batched):
+    """Set the default value of each socket of ``constants`` ((socket, number or tuple) pairs, all
+    in the collection ``sockets``): batched, in one ``foreach_set`` over ``sockets`` when all of
+    them hold floats, else (or with a value of a length the socket does not take) one by one."""
+    if batched and all(socket.type in _FLOAT_SOCKETS for socket in sockets):
+        sizes = [1 if socket.type == "VALUE" else len(socket.default_value) for socket in sockets]
+        offsets = {}
+        offset = 0
+        for socket, size in zip(sockets, sizes):
+            offsets[socket.as_pointer()] = offset, size
+            offset += size
+        flat = [0.0] * offset
+        sockets.foreach_get("default_value", flat)
+        for socket, value in constants:
+            start, size = offsets[socket.as_pointer()]
+            if size == 1 and not hasattr(value, "__len__"):
+                flat[start] = value
+            elif size > 1 and not hasattr(value, "__len__"):
+                flat[start:start + size] = (value,) * size
+            elif len(value) == size:
+                flat[start:start + size] = value
+            else:
+                break
+        else:
+            sockets.foreach_set("default_value", flat)
+            return
+    for socket, value in constants:
+        if socket.type in ("VECTOR", "RGBA") and not hasattr(value, "__len__"):
+            value = (value,) * len(socket.default_value)
+        socket.default_value = value
+
+
+def _set_property(node, key, value, *, batched):
+    """``node.key = value``; batched, not when the new node holds that value already (a write
+    that changes nothing still updates the tree)."""
+    if not batched or getattr(node, key) != value:
+        setattr(node, key, value)
 
 
 def add_socket(tree, name, in_out, socket_type, *, default=None, min_value=None, max_value=None, description=""):
@@ -337,13 +433,20 @@ def ensure_group(name, options, build):
     if old is not None and old.bl_idname == "ShaderNodeTree" and old.get("bumpkit_options") == signature:
         return old
     tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    pointer = tree.as_pointer()
+    layout = _layouts_building[pointer] = _Layout(deferred=batch_writes)
     try:
         build(tree)
         if compat.separate_xyz_holds_unread_outputs():
-            _read_components_as_dots(tree)
+            _read_components_as_dots(tree, layout)
+        layout.write(tree)
+        if layout.deferred:
+            tree.update_tag()  # the values written by foreach_set: a full update when Blender next updates
     except BaseException:
         bpy.data.node_groups.remove(tree)  # never leave a half-built group behind
         raise
+    finally:
+        del _layouts_building[pointer]
     tree["bumpkit_options"] = signature
     if old is not None:
         old.user_remap(tree)
@@ -355,23 +458,26 @@ def ensure_group(name, options, build):
 _UNIT_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
-def _read_components_as_dots(tree):
+def _read_components_as_dots(tree, layout):
     """Replace each Separate XYZ of ``tree`` that has an unread output by a Vector Math dot
     product with the unit axis per read component: the same value for a finite vector, and no
-    output that holds Cycles' stack (``compat.separate_xyz_holds_unread_outputs``)."""
+    output that holds Cycles' stack (``compat.separate_xyz_holds_unread_outputs``). ``layout``:
+    the tree's, the dots go where their Separate XYZ was."""
     for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeSeparateXYZ"]:
         read = [i for i, socket in enumerate(node.outputs) if socket.is_linked]
         if len(read) == 3 or not node.inputs[0].is_linked:
             continue
         vector = node.inputs[0].links[0].from_socket
+        location = layout.location_of(node)
         for i in read:
             dot = tree.nodes.new("ShaderNodeVectorMath")
             dot.operation = "DOT_PRODUCT"
-            dot.location = node.location
-            dot.inputs[1].default_value = _UNIT_AXES[i]
+            layout.place(dot, location)
+            _set_values(dot.inputs, [(dot.inputs[1], _UNIT_AXES[i])], batched=layout.deferred)
             tree.links.new(vector, dot.inputs[0])
             for link in list(node.outputs[i].links):
                 tree.links.new(dot.outputs["Value"], link.to_socket)
+        layout.forget(node)
         tree.nodes.remove(node)
 
 
