@@ -18,3 +18,14 @@ def test_quick_rows_show_loops_stored_once_whatever_the_step_count():
     for r in rows:
         assert r["backend"] == "nodes" and r["seconds"] > 0
         assert r["metrics"]["built_nodes"] < r["metrics"]["nodes"]
+
+
+def test_a_row_sets_its_settings_before_the_change():
+    """The brick wall's Max Steps rows trace by steps: its default, exact bricks, takes no steps."""
+    steps, exact = build.generator_rows([("brick_wall", "Max Steps", 64, build.STEPS_TRACING),
+                                         ("brick_wall", "Max Steps", 64, {})], repeat=1)
+    assert steps["params"]["settings"] == {"Tracing": "STEPS"} and "settings" not in exact["params"]
+    assert steps["metrics"]["nodes"] != exact["metrics"]["nodes"]
+    table = build.readme_tables({"rows": [steps, exact]})["rebuilds"]
+    assert "| brick wall (Tracing steps), Max Steps 32 → 64 |" in table
+    assert "| brick wall, Max Steps 32 → 64 |" in table

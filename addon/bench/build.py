@@ -8,9 +8,10 @@ Rows (backend "nodes"):
   ``rebuild_seconds`` the build after Max Steps changed from half the count (what a slider
   drag ends in), ``nodes`` the nodes a render compiles (nested groups expanded at each use)
   and ``built_nodes`` the nodes the build created (each group once).
-- ``parallax from image`` and ``brick wall``: the sidebar generator applied with its defaults,
-  then one option set as the sidebar sets it (the property's update rebuilds the material, as
-  it does once a sidebar change settles); ``seconds`` is that rebuild.
+- ``parallax from image`` and ``brick wall``: the sidebar generator applied with its defaults
+  (and the row's ``settings``), then one option set as the sidebar sets it (the property's update
+  rebuilds the material, as it does once a sidebar change settles); ``seconds`` is that rebuild.
+  The brick wall's Max Steps rows trace by steps (its default, exact bricks, takes no steps).
 
 Target: every rebuild ≤ 1 s, a 128-step group included. The plot shows nodes against seconds.
 """
@@ -24,10 +25,12 @@ RESOLUTION = None
 
 POM_STEPS = (8, 32, 64, 128)
 QUICK_POM_STEPS = (8, 32, 64)
-GENERATOR_CHANGES = (("parallax", "Max Steps", 64), ("parallax", "Max Steps", 128), ("parallax", "Shadows", True),
-                     ("brick_wall", "Max Steps", 128), ("brick_wall", "Max Steps", 256),
-                     ("brick_wall", "Shadow Steps", 64))  # (generator, option, new value)
-QUICK_GENERATOR_CHANGES = (("parallax", "Max Steps", 128), ("brick_wall", "Shadow Steps", 64))
+STEPS_TRACING = {"Tracing": "STEPS"}
+GENERATOR_CHANGES = (("parallax", "Max Steps", 64, {}), ("parallax", "Max Steps", 128, {}),
+                     ("parallax", "Shadows", True, {}), ("brick_wall", "Max Steps", 128, STEPS_TRACING),
+                     ("brick_wall", "Max Steps", 256, STEPS_TRACING),
+                     ("brick_wall", "Shadow Steps", 64, {}))  # (generator, option, new value, settings before)
+QUICK_GENERATOR_CHANGES = (("parallax", "Max Steps", 128, {}), ("brick_wall", "Shadow Steps", 64, {}))
 POM_OPTIONS = dict(refinement="secant", refine_steps=4, normal_scheme=4)
 
 
@@ -98,11 +101,13 @@ def generator_rows(changes, repeat):
 
     bumpkit.register()
     try:
-        for key, option, value in changes:
+        for key, option, value, before in changes:
             render.reset()
             material, _ = gen.apply([render.uv_plane(size=2.0)], key)
             generator = gen.get(key)
             settings, name = getattr(material.bumpkit, key), gen.identifier(option)
+            for other, setting in before.items():
+                setattr(settings, gen.identifier(other), setting)
             default = generator.defaults()[option]
             times = []
             for _ in range(repeat):
@@ -113,7 +118,8 @@ def generator_rows(changes, repeat):
             if material.bumpkit.problem:
                 raise RuntimeError(f"{key}: {material.bumpkit.problem}")
             nodes, built = node_figures(material.node_tree)
-            yield row("nodes", generator.label.lower(), {"option": option, "value": value, "from": default},
+            yield row("nodes", generator.label.lower(), {"option": option, "value": value, "from": default,
+                                                         **({"settings": before} if before else {})},
                       {"nodes": nodes, "built_nodes": built}, _median(times))
     finally:
         bumpkit.unregister()
@@ -133,7 +139,8 @@ def _change(r):
     p = r["params"]
     if r["variant"] == "pom group":
         return f'POM group, {p["steps"]} steps: from nothing / from {max(1, p["steps"] // 2)} steps'
-    return f'{r["variant"]}, {p["option"]} {_setting(p["from"])} → {_setting(p["value"])}'
+    settings = "".join(f' ({option} {_setting(value).lower()})' for option, value in p.get("settings", {}).items())
+    return f'{r["variant"]}{settings}, {p["option"]} {_setting(p["from"])} → {_setting(p["value"])}'
 
 
 def _setting(value):
