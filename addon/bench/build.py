@@ -11,7 +11,9 @@ Rows (backend "nodes"):
 - ``parallax from image`` and ``brick wall``: the sidebar generator applied with its defaults
   (and the row's ``settings``), then one option set as the sidebar sets it (the property's update
   rebuilds the material, as it does once a sidebar change settles); ``seconds`` is that rebuild.
-  The brick wall's Max Steps rows trace by steps (its default, exact bricks, takes no steps).
+  Before each change the Bumpkit data nothing uses is removed (a file saved and opened again
+  holds none), so the change builds every group it needs, as the first change to a value
+  does. The brick wall's Max Steps rows trace by steps (its default, exact bricks, takes none).
 
 Target: every rebuild ≤ 1 s, a 128-step group included. The plot shows nodes against seconds.
 """
@@ -112,6 +114,7 @@ def generator_rows(changes, repeat):
             times = []
             for _ in range(repeat):
                 setattr(settings, name, default)
+                gen.remove_unused()
                 start = time.perf_counter()
                 setattr(settings, name, value)  # the property update rebuilds, as in the sidebar
                 times.append(time.perf_counter() - start)
