@@ -16,16 +16,16 @@ the editor. Infrastructure only: the techniques live in their own builder module
 
 Build time: every edit of a node tree through the Python API (a new node, a link, a property)
 makes Blender update the whole tree, so an edit costs time in proportion to the nodes already
-in it and a flat unrolled loop of N stages builds in O(N²). While :func:`ensure_group` builds a
-group, node locations wait for one ``foreach_set`` at the end of the build, constant inputs are
-written one node at a time by ``foreach_set`` (a write that updates nothing) and a property is
-written only when it differs from the new node's own value: only new nodes, links and group
-interfaces update the tree. :meth:`Graph.repeat` builds a loop
+in it and a flat unrolled loop of N stages builds in O(N²). :meth:`Graph.repeat` builds a loop
 body once, into a group, and reuses it through groups of 2, 4, 8 … bodies, and
 :meth:`Graph.call` reuses one group for steps that differ only in constants, so each tree
 stays small; renders compile the same nodes as the flat build (group nodes are inlined).
 From Blender 5.0 a repeat can be one Repeat Zone around one call of the step group
 (:attr:`Graph.zone_loops`): Cycles unrolls it when it compiles, EEVEE compiles a loop.
+While :func:`ensure_group` builds a group, only new nodes, links, group interfaces and the
+properties a new node does not hold already update it: node locations wait for one
+``foreach_set`` at the end of the build, and each node's constant inputs go in one
+``foreach_set`` (a write that updates nothing).
 """
 
 import hashlib
@@ -309,8 +309,8 @@ class Graph:
 
 # Writes into a tree that ensure_group is building: each RNA write of a node location, a socket
 # value or a node property updates the whole tree (Blender's node tree update, in time
-# proportional to its nodes and sockets), a foreach_set updates nothing. False writes each at
-# once through RNA: the reference the tests compare the built trees with.
+# proportional to its nodes and sockets), a foreach_set updates nothing. False: each value is
+# written through RNA at once, the reference the tests compare the batched builds with.
 batch_writes = True
 
 _layouts_building = {}  # tree pointer → _Layout of each tree ensure_group is building
