@@ -305,6 +305,7 @@ class _Reads:
         self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
         self.sample_with_cone = _sampler(g, source, clamp_uv, ("Height", "Cone"))
         self.step_keep = None  # footprint LOD: 1 - fade scales the step count (build)
+        self.cone_skip = False  # the linear search starts below the first cone step (build)
 
     def in_step(self, sg, shared, outputs=("Height",)):
         return _sampler(sg, self.source, self.clamp_uv, outputs), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
@@ -433,7 +434,13 @@ def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
-    f = h - reads.sample(reads.at(h))
+    if reads.cone_skip:  # start below the first cone step, on the search's grid (core docstring)
+        height, cone = reads.sample_with_cone(reads.at(h))
+        f = h - height
+        skipped = g.max(g.floor(cone * f / (cone + g.length(reads.ray["p"])) / delta), 0.0)
+        h = g.math("MULTIPLY_ADD", skipped, minus_delta, 1.0)
+    else:
+        f = h - reads.sample(reads.at(h))
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
@@ -605,20 +612,23 @@ def _stop_outputs(k, shadow_steps, normal_scheme):
 
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-          interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+          interpolation="Linear", spare_stages="freeze", search="linear", stops=(), cone_skip=False):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
 
     ``stops`` (rising stage numbers below ``max_steps``; frozen spare stages, either search):
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
     and the hit refined from the bracket as it stands after stage k ("UV k", "Height k", "Alpha
     k", "Normal k", "Shadow k"), so that Cycles can skip the later stages of a ray that has hit
-    (:func:`early_out_shader`)."""
+    (:func:`early_out_shader`). ``cone_skip`` (linear search, frozen spare stages, a cone map
+    image as ``height``): the search starts below the first cone step (``core.pom`` docstring),
+    so a ray has hit stages sooner and an early-out tree runs fewer."""
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    _check_cone_skip(cone_skip, search, spare_stages, height)
     stops = check_stops(stops, max_steps, spare_stages)
     lod = core.check_lod(lod)
-    source = _height_source(check_height_source(height), interpolation, clamp_uv, search)
+    source = _height_source(check_height_source(height), interpolation, clamp_uv, "cone" if cone_skip else search)
     _interface(tree, depth_units=depth_units, shadow_steps=shadow_steps, lod=lod, normal_scheme=normal_scheme)
     for k in stops:
         for name, kind, description in _stop_outputs(k, shadow_steps, normal_scheme):
@@ -639,6 +649,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     if keep is not None and lod != "footprint steps":
         p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
+    reads.cone_skip = bool(cone_skip)
     if lod.startswith("footprint"):
         reads.step_keep = keep
 
@@ -692,15 +703,18 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
-           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=()):
+           uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=(),
+           cone_skip=False):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
-    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` as :func:`build`."""
+    "cone" and ``cone_skip`` need a cone map image as ``height`` (:func:`cone_map_group`);
+    ``stops`` and ``cone_skip`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    _check_cone_skip(cone_skip, search, spare_stages, height)
     stops = check_stops(stops, max_steps, spare_stages)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
         _height_source(height, interpolation, clamp_uv, search)  # refuses a group before anything is built
@@ -711,13 +725,13 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
-                   **({"stops": list(stops)} if stops else {}))
+                   **({"stops": list(stops)} if stops else {}), **({"cone_skip": True} if cone_skip else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-              spare_stages=spare_stages, search=search, stops=stops)
+              spare_stages=spare_stages, search=search, stops=stops, cone_skip=cone_skip)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
 
@@ -782,6 +796,13 @@ def _check_search(search, spare_stages):
     core.check_search(search)
     if search == "cone" and spare_stages != "freeze":
         raise ValueError(f"spare_stages={spare_stages!r} with search='cone': allowed is 'freeze'")
+
+
+def _check_cone_skip(cone_skip, search, spare_stages, height):
+    if cone_skip and (search != "linear" or spare_stages != "freeze"
+                      or getattr(height, "bl_idname", None) == "ShaderNodeTree"):
+        raise ValueError(f"cone_skip={cone_skip!r} with search={search!r}, spare_stages={spare_stages!r}: allowed "
+                         "only with search 'linear', spare_stages 'freeze' and a cone map image as height")
 
 
 def node(tree, group, *, uv_map="UVMap"):

@@ -38,11 +38,11 @@ def min_steps(steps):
     return max(1, steps // 4)
 
 
-def variant_name(steps, search, kind=None, least=None, stops=(), refinement="secant"):
+def variant_name(steps, search, kind=None, least=None, stops=(), refinement="secant", cone_skip=False):
     prefix = {None: "", "conservative": "cone ", "relaxed": "relaxed cone "}[kind if search == "cone" else None]
     fixed = f" min {least}" if least not in (None, min_steps(steps)) else ""
     early = f" early-out {','.join(map(str, stops))}" if stops else ""
-    return f"{prefix}{steps}+{refinement}{fixed}{early}"
+    return f"{prefix}{steps}+{refinement}{fixed}{early}" + (" cone skip" if cone_skip else "")
 
 
 def _plain_uv(plane):
@@ -82,11 +82,13 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     yield row("truth", "exact", scene, {"nan_pixels": 0}, time.perf_counter() - start)
     edges = relief.edges()
     built = [("plain UV", None, _plain_uv(plane), {})]
-    for steps, search, kind, least, *more in variants:  # more: stops, then a refinement other than secant
+    for steps, search, kind, least, *more in variants:  # more: stops, a refinement other than secant, cone skip
         stops, refinement = (tuple(more[0]) if more else ()), (more[1] if len(more) > 1 else "secant")
-        height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
+        cone_skip = len(more) > 2 and more[2]
+        height = relief.blender_cone_map(kind) if search == "cone" or cone_skip else relief.blender_height()
         start = time.perf_counter()
-        group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops)
+        group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops,
+                              cone_skip=cone_skip)
         params = {"steps": steps, "min_steps": least, "refinement": refinement,
                   "refine_steps": REFINEMENTS[refinement], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}
@@ -94,7 +96,10 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
             params.update(cone_kind=kind, cone_bake_seconds=relief.cone_seconds)
         if stops:
             params.update(stops=list(stops))
-        built.append((variant_name(steps, search, kind, least, stops, refinement), steps, plane.active_material, params))
+        if cone_skip:
+            params.update(cone_skip=True, cone_kind=kind)
+        built.append((variant_name(steps, search, kind, least, stops, refinement, cone_skip), steps,
+                      plane.active_material, params))
     best, last, fixed, best_cpu, fixed_cpu = {}, {}, {}, {}, {}
     for round_ in range(repeat + 1):
         for variant, _, material, _ in built:

@@ -11,7 +11,9 @@ so the errors match and the figure is the time. The stops: the first placement
 POM interpolation alone in every branch (no secant steps: other errors, which the table checks
 against the chain's). Next to them the cone search (conservative cones) at the stage count and Min
 Steps with which the cone bench reached linear's p95 and p99 on the scene (``CONE_EQUAL``), as one
-chain and with the branches after ``pom.hit_stops`` of its stages.
+chain and with the branches after ``pom.hit_stops`` of its stages; and the linear branches with the
+cone skip (``pom.build``'s ``cone_skip``: the search starts below the first cone step, over the
+conservative cone map), after the 4 and the 8 hit stops.
 """
 
 from . import figure, markdown_table
@@ -35,7 +37,8 @@ def variants(scene):
     """The chains and branch trees of one scene: linear 32 + secant as one chain, with the first
     stops (``pom.early_out_stops``), the 4 of ``pom.hit_stops`` and its 8 (secant, and the POM
     interpolation alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
-    stages (secant, and POM alone)."""
+    stages (secant, and POM alone); the linear branches with the cone skip after the 4 and the 8 hit
+    stops (secant, and the 8 with POM alone)."""
     from ...node_groups.pom import early_out_stops, hit_stops
 
     steps, search, kind, least = LINEAR
@@ -43,7 +46,10 @@ def variants(scene):
     cone = (cone_steps, "cone", "conservative", cone_least)
     return (LINEAR, (*LINEAR, early_out_stops(steps)), (*LINEAR, hit_stops(steps, 4)), (*LINEAR, hit_stops(steps)),
             (*LINEAR, hit_stops(steps), "pom"),
-            cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"))
+            cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"),
+            *((steps, search, "conservative", least, stops, refinement, True)
+              for stops, refinement in ((hit_stops(steps, 4), "secant"), (hit_stops(steps), "secant"),
+                                        (hit_stops(steps), "pom"))))
 
 
 def rows(quick):
@@ -56,14 +62,17 @@ def rows(quick):
                               fixed_resolution=FIXED_RESOLUTION)
 
 
-# the columns of the table after linear's chain: (search, stops, refinement) and their headings
-COLUMNS = ((("linear", "first", "secant"), "linear branches, first stops (8, 12, 16, 20)"),
-           (("linear", "hit 4", "secant"), "linear branches, 4 hit stops (3, 8, 12, 18)"),
-           (("linear", "hit", "secant"), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
-           (("linear", "hit", "pom"), "linear branches, hit stops, POM only"),
-           (("cone", None, "secant"), "cone chain"),
-           (("cone", "hit", "secant"), "cone branches, hit stops"),
-           (("cone", "hit", "pom"), "cone branches, hit stops, POM only"))
+# the columns of the table after linear's chain: (search, stops, refinement, cone skip) and their headings
+COLUMNS = ((("linear", "first", "secant", False), "linear branches, first stops (8, 12, 16, 20)"),
+           (("linear", "hit 4", "secant", False), "linear branches, 4 hit stops (3, 8, 12, 18)"),
+           (("linear", "hit", "secant", False), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
+           (("linear", "hit", "pom", False), "linear branches, hit stops, POM only"),
+           (("cone", None, "secant", False), "cone chain"),
+           (("cone", "hit", "secant", False), "cone branches, hit stops"),
+           (("cone", "hit", "pom", False), "cone branches, hit stops, POM only"),
+           (("linear", "hit 4", "secant", True), "linear branches, cone skip, 4 hit stops"),
+           (("linear", "hit", "secant", True), "linear branches, cone skip, hit stops"),
+           (("linear", "hit", "pom", True), "linear branches, cone skip, hit stops, POM only"))
 
 
 def _key(r):
@@ -73,7 +82,7 @@ def _key(r):
     stops = tuple(p.get("stops", ()))
     placement = None if not stops else "first" if stops == early_out_stops(p["steps"]) else \
         "hit 4" if stops == hit_stops(p["steps"], 4) else "hit"
-    return p["search"], placement, p["refinement"]
+    return p["search"], placement, p["refinement"], bool(p.get("cone_skip"))
 
 
 def _table(report, seconds, less):
@@ -88,7 +97,7 @@ def _table(report, seconds, less):
             scenes.setdefault((p["relief"], p["view_deg"]), {})[key] = r
     lines = []
     for (relief, view), found in sorted(scenes.items()):
-        chain, plain = found[("linear", None, "secant")], less(found["plain"])
+        chain, plain = found[("linear", None, "secant", False)], less(found["plain"])
         m = chain["metrics"]
 
         def within(r):  # the bench's equal-error rule: p95 and p99 at most the chain's

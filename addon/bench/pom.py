@@ -480,18 +480,18 @@ def _depth_values(depth, depth_units):
 
 
 def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None,
-                  stops=()):
-    """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
-    ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
-    early-out branches after these stages, ``pom.early_out_shader``)."""
+                  stops=(), cone_skip=False):
+    """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone"
+    or ``cone_skip``: ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``;
+    ``stops``: early-out branches after these stages, ``pom.early_out_shader``)."""
     from .. import render
     from ...node_groups import pom as builder
 
-    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops)
+    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops) + (" skip" if cone_skip else "")
     group = builder.ensure_pom_group(height, name=f"POM bench {height.name} {label}",
                                      max_steps=steps, refinement=refinement, refine_steps=REFINEMENTS[refinement],
                                      depth_units=depth_units, clamp_uv=True, interpolation="Linear", search=search,
-                                     stops=stops)
+                                     stops=stops, cone_skip=cone_skip)
     material, tree, emission = render.emission_material(f"nodes {label}", obj=plane)
     node = builder.pom_node(tree, group)
     value, tile = _depth_values(depth, depth_units)

@@ -34,6 +34,13 @@ by ``max(c·f / (c + s), CONE_MIN_STEP·Δ)``, with ``c`` the cone ratio read un
 (:mod:`.cone`) and ``s = |p|``; the bracket is ``a = min(b + w, 1)`` with ``w`` the last drop,
 and the refinements follow unchanged.
 
+Cone skip (``cone_skip=True``, linear search over a cone map): the cone step from the top,
+``c·f / (c + s)`` at ``h = 1``, holds no surface, so the linear search starts on its own grid
+``k = floor(drop / Δ)`` steps further down, at ``h = 1 - k·Δ``, keeping ``f`` of ``h = 1`` (> 0
+whenever ``k`` ≥ 1). It reads at the linear search's own heights and finds the same bracket; it
+moves the hit by roundings only, and the ray has hit ``k`` stages sooner, which an early-out
+branch (``Go k``) turns into stages not run.
+
 Spare stages (``spare_stages``): with fewer than ``max_steps`` linear steps, the stages left
 after the hit either keep the state (``freeze``; the OSL loop simply stops there) or each
 halve the bracket (``halve``, node graph option): a stage reads one height either way, at
@@ -280,7 +287,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None, step_fade=None):
+          sample_cone=None, step_fade=None, cone_skip=False):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -292,7 +299,9 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     ``step_fade`` (N,) in 0..1 the linear step count (:func:`step_count`; footprint LOD);
     ``spare_stages`` "freeze" or "halve" (see the module docstring); ``search`` "linear" or
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
-    :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring).
+    :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring);
+    ``cone_skip`` (linear search, frozen spare stages, with ``sample_cone``): start the search below
+    the first cone step (module docstring).
     """
     check_refinement(refinement)
     cone = check_search(search) == "cone"
@@ -302,6 +311,8 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
         raise ValueError(f"spare_stages={spare_stages!r} with search='cone': allowed is 'freeze' (a cone search "
                          "keeps stepping until it crosses the surface)")
     halve = check_spare_stages(spare_stages) == "halve"
+    if cone_skip and (cone or halve or sample_cone is None):
+        raise ValueError("cone_skip=True: allowed only with search='linear', spare_stages='freeze' and sample_cone")
     min_steps, max_steps = check_steps(min_steps, max_steps)
     depth = check_range("depth", depth, 0.0, MAX_DEPTH, "depth units")
     reference = check_range("reference", reference, 0.0, 1.0, "height")
@@ -337,6 +348,12 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     f = (h - height(h)).astype(F)
     w = delta
     searched = np.zeros(count, np.int32)
+    if cone_skip:
+        s = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]).astype(F)
+        c = read(h, sample_cone)
+        drop = (c * f / (c + s)).astype(F)  # cones are positive (cone.CONE_FLOOR): no guard
+        skipped = np.maximum(np.floor((drop / delta).astype(F)), F(0)).astype(F)
+        h = (F(1) - skipped * delta).astype(F)
     if cone:
         h, f, w, searched = _cone_search(lambda h: read(h, sample_cone), h, f, p, delta, height, max_steps)
     for _ in range(0 if cone else max_steps):
