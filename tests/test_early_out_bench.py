@@ -25,9 +25,9 @@ def test_the_tables_keep_the_chains_errors_and_pick_the_cheapest_within_them():
         _row("chain", 1.0, 0.002, 0.015),
         _row("first", 0.6, 0.002, 0.015, stops=early_out_stops(32)),
         _row("hit", 0.5, 0.002, 0.015, stops=hit_stops(32)),
-        _row("hit pom", 0.3, 0.1, 0.015, stops=hit_stops(32), refinement="pom"),
+        _row("hit pom", 0.3, 0.00201, 0.015, stops=hit_stops(32), refinement="pom"),
         _row("cone", 0.7, 0.001, 0.01, search="cone", steps=8),
-        _row("skip", 0.45, 0.002, 0.015, stops=hit_stops(32), cone_skip=True),
+        _row("skip", 0.45, 0.0020001, 0.015, stops=hit_stops(32), cone_skip=True),  # roundings above: within
     ]}
     tables = early_out.readme_tables(report)
     assert sorted(tables) == ["cpu", "equal", "pixels"]

@@ -3,11 +3,13 @@
 bracket and hits sooner, the node group matches numpy, and its early-out tree renders its chain's
 image bit for bit."""
 
+import bpy
 import numpy as np
 import pytest
 
 from bumpkit import render
 from bumpkit.addon.core import pom as core
+from bumpkit.addon.exr import write_exr
 from bumpkit.node_groups import pom as builder
 from bumpkit.node_groups.graph import S, Graph
 from test_pom_cone import _exr_image, _samplers, cone_field
@@ -15,6 +17,14 @@ from test_pom_nodes import AOVS, _assert_uv_close, _frame_aovs, _near_ties, _pla
 
 OPTIONS = dict(depth=0.08, min_steps=4, max_steps=16, refinement="secant", refine_steps=2)
 STOPS = (2, 4, 6, 9)
+
+
+def _height_image(tmp_path, packed):
+    path = tmp_path / "heights.exr"
+    write_exr(path, {"Y": packed[..., 0]})
+    image = bpy.data.images.load(str(path))
+    image.colorspace_settings.name = "Non-Color"
+    return image
 
 
 def _trace(packed, uv, view, cone_skip):
@@ -57,10 +67,10 @@ def _tree_material(name, group, sockets):
 
 def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
     packed = cone_field()
-    image = _exr_image(tmp_path, packed)
     sockets = {"Min Steps": OPTIONS["min_steps"], "Depth": OPTIONS["depth"]}
-    group = builder.ensure(image, name="POM cone skip", max_steps=OPTIONS["max_steps"], refinement="secant",
-                           refine_steps=OPTIONS["refine_steps"], cone_skip=True, stops=STOPS)
+    group = builder.ensure(_height_image(tmp_path, packed), name="POM cone skip", max_steps=OPTIONS["max_steps"],
+                           refinement="secant", refine_steps=OPTIONS["refine_steps"],
+                           cone_skip=_exr_image(tmp_path, packed), stops=STOPS)
     material, tree, node = _tree_material("cone skip", group, sockets)
     plane = _plane("cone skip", 0.0, material=material)
     resolution = (64, 64)
@@ -77,8 +87,12 @@ def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
     assert np.array_equal(branches[mask], frame.aovs["uv"][mask])  # the tree: its chain's image, bit for bit
 
 
-@pytest.mark.parametrize("options", [dict(search="cone"), dict(spare_stages="halve"), dict(height="group")])
-def test_the_skip_needs_the_linear_search_frozen_over_a_cone_map(tmp_path, options):
-    height = builder.demo_height_group() if options.pop("height", None) else _exr_image(tmp_path, cone_field())
-    with pytest.raises(ValueError, match="cone_skip=True with search="):
-        builder.ensure(height, name="POM bad skip", cone_skip=True, **options)
+@pytest.mark.parametrize("options, message", [
+    (dict(search="cone"), "with search='cone', spare_stages='freeze': allowed only with search 'linear'"),
+    (dict(spare_stages="halve"), "with search='linear', spare_stages='halve': allowed only"),
+    (dict(cones="group"), "allowed are None and a cone map image")])
+def test_the_skip_needs_the_linear_search_frozen_and_a_cone_map(tmp_path, options, message):
+    cones = builder.demo_height_group() if options.pop("cones", None) else _exr_image(tmp_path, cone_field())
+    with pytest.raises(ValueError, match=message):
+        builder.ensure(cones, name="POM bad skip", cone_skip=cones, **options)
+    assert "POM bad skip" not in bpy.data.node_groups

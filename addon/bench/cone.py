@@ -85,10 +85,10 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     for steps, search, kind, least, *more in variants:  # more: stops, a refinement other than secant, cone skip
         stops, refinement = (tuple(more[0]) if more else ()), (more[1] if len(more) > 1 else "secant")
         cone_skip = len(more) > 2 and more[2]
-        height = relief.blender_cone_map(kind) if search == "cone" or cone_skip else relief.blender_height()
+        height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
         group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops,
-                              cone_skip=cone_skip)
+                              cone_skip=relief.blender_cone_map(kind) if cone_skip else None)
         params = {"steps": steps, "min_steps": least, "refinement": refinement,
                   "refine_steps": REFINEMENTS[refinement], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}

@@ -480,10 +480,11 @@ def _depth_values(depth, depth_units):
 
 
 def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None,
-                  stops=(), cone_skip=False):
-    """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone"
-    or ``cone_skip``: ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``;
-    ``stops``: early-out branches after these stages, ``pom.early_out_shader``)."""
+                  stops=(), cone_skip=None):
+    """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
+    ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
+    early-out branches after these stages, ``pom.early_out_shader``; ``cone_skip``: a cone map image
+    of ``height``, ``pom.build``)."""
     from .. import render
     from ...node_groups import pom as builder
 
