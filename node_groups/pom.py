@@ -15,9 +15,9 @@ Build-time options (each change rebuilds the group in place, see :func:`ensure`)
 (``core.LOD_MODES``: off, by camera depth, or by texel footprint, parallax and steps or the
 steps alone, see :func:`_footprint_fade`),
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
-UV map, as Blender's own nodes read an empty name), ``cone_skip`` (a cone map image of the height:
-the linear search starts below the first cone step, ``core.pom`` docstring) and the height source: a
-node group (Vector "UV") → (Float "Height") or an image with its interpolation.
+UV map, as Blender's own nodes read an empty name), ``cone_skip`` (an image of the height's cone
+ratios in red: the linear search starts below the first cone step, ``core.pom`` docstring) and the
+height source: a node group (Vector "UV") → (Float "Height") or an image with its interpolation.
 
 Outputs: UV (traced), Height (ray height at the hit), Depth (below the mesh surface, depth
 units), Normal (world space, unit), Shadow (1 lit .. 0), Alpha (0 where a clamped ray leaves
@@ -306,7 +306,7 @@ class _Reads:
         self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
         self.sample_with_cone = _sampler(g, source, clamp_uv, ("Height", "Cone"))
         self.step_keep = None  # footprint LOD: 1 - fade scales the step count (build)
-        self.cone_skip = None  # a cone map's source: the linear search starts below the first cone step (build)
+        self.cone_skip = None  # the cone ratios' source: the linear search starts below the first cone step (build)
 
     def in_step(self, sg, shared, outputs=("Height",)):
         return _sampler(sg, self.source, self.clamp_uv, outputs), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
@@ -435,13 +435,12 @@ def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
+    top = reads.at(h)
+    f = h - reads.sample(top)
     if reads.cone_skip:  # start below the first cone step, on the search's grid (core docstring)
-        height, cone = _sampler(g, reads.cone_skip, reads.clamp_uv, ("Height", "Cone"))(reads.at(h))
-        f = h - height
+        cone = _sampler(g, reads.cone_skip, reads.clamp_uv)(top)
         skipped = g.max(g.floor(cone * f / (cone + g.length(reads.ray["p"])) / delta), 0.0)
         h = g.math("MULTIPLY_ADD", skipped, minus_delta, 1.0)
-    else:
-        f = h - reads.sample(reads.at(h))
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
@@ -620,11 +619,11 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
     and the hit refined from the bracket as it stands after stage k ("UV k", "Height k", "Alpha
     k", "Normal k", "Shadow k"), so that Cycles can skip the later stages of a ray that has hit
-    (:func:`early_out_shader`). ``cone_skip`` (linear search, frozen spare stages): a cone map
-    image of ``height`` (:func:`cone_map_image`; its red channel is the height): the first read
-    takes height and cone from it and the search starts below the first cone step (``core.pom``
-    docstring), so a ray has hit stages sooner and an early-out tree runs fewer; the stages read
-    ``height``."""
+    (:func:`early_out_shader`). ``cone_skip`` (linear search, frozen spare stages): an image of
+    the cone ratios of ``height`` in its red channel (``core.cone.cone_ratios``, read with the
+    height's interpolation; one channel keeps it small): the search starts below the first cone step
+    read at the top (``core.pom`` docstring), so a ray has hit stages sooner and an early-out tree
+    runs fewer."""
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
@@ -652,7 +651,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     if keep is not None and lod != "footprint steps":
         p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
-    reads.cone_skip = _height_source(cone_skip, interpolation, clamp_uv, "cone") if cone_skip else None
+    reads.cone_skip = _height_source(cone_skip, interpolation, clamp_uv) if cone_skip else None
     if lod.startswith("footprint"):
         reads.step_keep = keep
 
@@ -711,7 +710,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
     "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` and
-    ``cone_skip`` (a cone map image) as :func:`build`."""
+    ``cone_skip`` (an image of cone ratios) as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
@@ -805,8 +804,8 @@ def _check_cone_skip(cone_skip, search, spare_stages):
     if cone_skip is None:
         return
     if type(cone_skip).__name__ != "Image":
-        raise ValueError(f"cone_skip={getattr(cone_skip, 'name', cone_skip)!r}: allowed are None and a cone map "
-                         "image (height in red, cone ratios in green: cone_map_image)")
+        raise ValueError(f"cone_skip={getattr(cone_skip, 'name', cone_skip)!r}: allowed are None and an image "
+                         "of the height's cone ratios in red (core.cone.cone_ratios)")
     if search != "linear" or spare_stages != "freeze":
         raise ValueError(f"cone_skip={cone_skip.name!r} with search={search!r}, spare_stages={spare_stages!r}: "
                          "allowed only with search 'linear' and spare_stages 'freeze'")

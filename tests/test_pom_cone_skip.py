@@ -19,9 +19,9 @@ OPTIONS = dict(depth=0.08, min_steps=4, max_steps=16, refinement="secant", refin
 STOPS = (2, 4, 6, 9)
 
 
-def _height_image(tmp_path, packed):
-    path = tmp_path / "heights.exr"
-    write_exr(path, {"Y": packed[..., 0]})
+def _one_channel_image(tmp_path, name, values):
+    path = tmp_path / f"{name}.exr"
+    write_exr(path, {"Y": values})
     image = bpy.data.images.load(str(path))
     image.colorspace_settings.name = "Non-Color"
     return image
@@ -68,9 +68,9 @@ def _tree_material(name, group, sockets):
 def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
     packed = cone_field()
     sockets = {"Min Steps": OPTIONS["min_steps"], "Depth": OPTIONS["depth"]}
-    group = builder.ensure(_height_image(tmp_path, packed), name="POM cone skip", max_steps=OPTIONS["max_steps"],
-                           refinement="secant", refine_steps=OPTIONS["refine_steps"],
-                           cone_skip=_exr_image(tmp_path, packed), stops=STOPS)
+    group = builder.ensure(_one_channel_image(tmp_path, "heights", packed[..., 0]), name="POM cone skip",
+                           max_steps=OPTIONS["max_steps"], refinement="secant", refine_steps=OPTIONS["refine_steps"],
+                           cone_skip=_one_channel_image(tmp_path, "cones", packed[..., 1]), stops=STOPS)
     material, tree, node = _tree_material("cone skip", group, sockets)
     plane = _plane("cone skip", 0.0, material=material)
     resolution = (64, 64)
@@ -90,7 +90,7 @@ def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
 @pytest.mark.parametrize("options, message", [
     (dict(search="cone"), "with search='cone', spare_stages='freeze': allowed only with search 'linear'"),
     (dict(spare_stages="halve"), "with search='linear', spare_stages='halve': allowed only"),
-    (dict(cones="group"), "allowed are None and a cone map image")])
+    (dict(cones="group"), "allowed are None and an image of the height's cone ratios")])
 def test_the_skip_needs_the_linear_search_frozen_and_a_cone_map(tmp_path, options, message):
     cones = builder.demo_height_group() if options.pop("cones", None) else _exr_image(tmp_path, cone_field())
     with pytest.raises(ValueError, match=message):

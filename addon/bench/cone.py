@@ -88,7 +88,7 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
         height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
         group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops,
-                              cone_skip=relief.blender_cone_map(kind) if cone_skip else None)
+                              cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None)
         params = {"steps": steps, "min_steps": least, "refinement": refinement,
                   "refine_steps": REFINEMENTS[refinement], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}

@@ -237,6 +237,20 @@ class Relief:
                 near |= padded[EDGE_TEXELS + dy: EDGE_TEXELS + dy + rows, EDGE_TEXELS + dx: EDGE_TEXELS + dx + cols]
         return near
 
+    def blender_cone_ratios(self, kind="conservative"):
+        """The relief's cone ratios of ``kind`` as a loaded one-channel EXR image (``pom.build``'s
+        ``cone_skip``)."""
+        import bpy
+
+        from ..exr import write_exr
+
+        path = str(Path(self.blender_height().filepath).with_name(f"{self.name}-{kind}-ratios.exr"))
+        if not Path(path).exists():
+            write_exr(path, {"Y": self.cones(kind)})
+        image = bpy.data.images.load(path, check_existing=True)
+        image.colorspace_settings.name = "Non-Color"
+        return image
+
     def blender_height(self):
         """The relief as the shaders read it: a height node group, or a loaded Blender image."""
         from ...node_groups import pom as builder
@@ -483,8 +497,8 @@ def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV
                   stops=(), cone_skip=None):
     """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
     ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
-    early-out branches after these stages, ``pom.early_out_shader``; ``cone_skip``: a cone map image
-    of ``height``, ``pom.build``)."""
+    early-out branches after these stages, ``pom.early_out_shader``; ``cone_skip``: an image of
+    the cone ratios of ``height``, ``pom.build``)."""
     from .. import render
     from ...node_groups import pom as builder
 
