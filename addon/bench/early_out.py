@@ -102,7 +102,7 @@ def _table(report, seconds, less):
         m = chain["metrics"]
 
         def within(r):  # the bench's equal-error rule: p95 and p99 at most the chain's, as the table shows
-            # them (three digits: the cone skip moves the hit by roundings of h, 1e-4 of a figure)
+            # them (three digits: the cone skip moves the hit by roundings of h)
             return all(float(figure(r["metrics"][k])) <= float(figure(m[k]))
                        for k in ("uv_error_texels_p95", "uv_error_texels_p99"))
 
