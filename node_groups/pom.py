@@ -16,8 +16,9 @@ Build-time options (each change rebuilds the group in place, see :func:`ensure`)
 (``core.LOD_MODES``: off, by camera depth, or by texel footprint, parallax and steps or the
 steps alone, see :func:`_footprint_fade`),
 ``normal_scheme`` (``None`` = no normal nodes), ``uv_map`` (``""``: the mesh's active render
-UV map, as Blender's own nodes read an empty name) and the height source: a node
-group (Vector "UV") → (Float "Height") or an image with its interpolation.
+UV map, as Blender's own nodes read an empty name), ``cone_skip`` (an image of the height's cone
+ratios in red: the linear search starts below the first cone step, ``core.pom`` docstring) and the
+height source: a node group (Vector "UV") → (Float "Height") or an image with its interpolation.
 
 Outputs: UV (traced), Height (ray height at the hit), Depth (below the mesh surface, depth
 units), Normal (world space, unit), Shadow (1 lit .. 0), Alpha (0 where a clamped ray leaves
@@ -306,6 +307,7 @@ class _Reads:
         self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
         self.sample_with_cone = _sampler(g, source, clamp_uv, ("Height", "Cone"))
         self.step_keep = None  # footprint LOD: 1 - fade scales the step count (build)
+        self.cone_skip = None  # the cone ratios' source: the linear search starts below the first cone step (build)
 
     def in_step(self, sg, shared, outputs=("Height",)):
         return _sampler(sg, self.source, self.clamp_uv, outputs), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
@@ -434,7 +436,12 @@ def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
-    f = h - reads.sample(reads.at(h))
+    top = reads.at(h)
+    f = h - reads.sample(top)
+    if reads.cone_skip:  # start below the first cone step, on the search's grid (core docstring)
+        cone = _sampler(g, reads.cone_skip, reads.clamp_uv)(top)
+        skipped = g.max(g.floor(cone * f / (cone + g.length(reads.ray["p"])) / delta), 0.0)
+        h = g.math("MULTIPLY_ADD", skipped, minus_delta, 1.0)
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
@@ -606,7 +613,8 @@ def _stop_outputs(k, shadow_steps, normal_scheme):
 
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
-          interpolation="Linear", spare_stages="freeze", search="linear", stops=(), repeat_zone=False):
+          interpolation="Linear", spare_stages="freeze", search="linear", stops=(), repeat_zone=False,
+          cone_skip=None):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
 
     ``repeat_zone`` (Blender 5.0+, the linear search): the linear search's stages (each run of
@@ -617,10 +625,15 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
     and the hit refined from the bracket as it stands after stage k ("UV k", "Height k", "Alpha
     k", "Normal k", "Shadow k"), so that Cycles can skip the later stages of a ray that has hit
-    (:func:`early_out_shader`)."""
+    (:func:`early_out_shader`). ``cone_skip`` (linear search, frozen spare stages): an image of
+    the cone ratios of ``height`` in its red channel (``core.cone.cone_ratios``, read with the
+    height's interpolation; one channel keeps it small): the search starts below the first cone step
+    read at the top (``core.pom`` docstring), so a ray has hit stages sooner and an early-out tree
+    runs fewer."""
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    _check_cone_skip(cone_skip, search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
     repeat_zone = check_repeat_zone(repeat_zone, search)
     lod = core.check_lod(lod)
@@ -647,6 +660,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     if keep is not None and lod != "footprint steps":
         p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
+    reads.cone_skip = _height_source(cone_skip, interpolation, clamp_uv) if cone_skip else None
     if lod.startswith("footprint"):
         reads.step_keep = keep
 
@@ -701,16 +715,17 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
            uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=(),
-           repeat_zone=False):
+           repeat_zone=False, cone_skip=None):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
-    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops`` and
-    ``repeat_zone`` as :func:`build`."""
+    "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops``,
+    ``repeat_zone`` and ``cone_skip`` (an image of cone ratios) as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
+    _check_cone_skip(cone_skip, search, spare_stages)
     stops = check_stops(stops, max_steps, spare_stages)
     repeat_zone = check_repeat_zone(repeat_zone, search)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
@@ -722,13 +737,15 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
-                   **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}))
+                   **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}),
+                   **({"cone_skip": cone_skip.name} if cone_skip else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
-              spare_stages=spare_stages, search=search, stops=stops, repeat_zone=repeat_zone)
+              spare_stages=spare_stages, search=search, stops=stops, repeat_zone=repeat_zone,
+              cone_skip=cone_skip)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
 
@@ -822,6 +839,17 @@ def _check_search(search, spare_stages):
     core.check_search(search)
     if search == "cone" and spare_stages != "freeze":
         raise ValueError(f"spare_stages={spare_stages!r} with search='cone': allowed is 'freeze'")
+
+
+def _check_cone_skip(cone_skip, search, spare_stages):
+    if cone_skip is None:
+        return
+    if type(cone_skip).__name__ != "Image":
+        raise ValueError(f"cone_skip={getattr(cone_skip, 'name', cone_skip)!r}: allowed are None and an image "
+                         "of the height's cone ratios in red (core.cone.cone_ratios)")
+    if search != "linear" or spare_stages != "freeze":
+        raise ValueError(f"cone_skip={cone_skip.name!r} with search={search!r}, spare_stages={spare_stages!r}: "
+                         "allowed only with search 'linear' and spare_stages 'freeze'")
 
 
 def node(tree, group, *, uv_map="UVMap"):

@@ -237,6 +237,20 @@ class Relief:
                 near |= padded[EDGE_TEXELS + dy: EDGE_TEXELS + dy + rows, EDGE_TEXELS + dx: EDGE_TEXELS + dx + cols]
         return near
 
+    def blender_cone_ratios(self, kind="conservative"):
+        """The relief's cone ratios of ``kind`` as a loaded one-channel EXR image (``pom.build``'s
+        ``cone_skip``)."""
+        import bpy
+
+        from ..exr import write_exr
+
+        path = str(Path(self.blender_height().filepath).with_name(f"{self.name}-{kind}-ratios.exr"))
+        if not Path(path).exists():
+            write_exr(path, {"Y": self.cones(kind)})
+        image = bpy.data.images.load(path, check_existing=True)
+        image.colorspace_settings.name = "Non-Color"
+        return image
+
     def blender_height(self):
         """The relief as the shaders read it: a height node group, or a loaded Blender image."""
         from ...node_groups import pom as builder
@@ -480,18 +494,19 @@ def _depth_values(depth, depth_units):
 
 
 def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None,
-                  stops=()):
+                  stops=(), cone_skip=None):
     """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
     ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
-    early-out branches after these stages, ``pom.early_out_shader``)."""
+    early-out branches after these stages, ``pom.early_out_shader``; ``cone_skip``: an image of
+    the cone ratios of ``height``, ``pom.build``)."""
     from .. import render
     from ...node_groups import pom as builder
 
-    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops)
+    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops) + (" skip" if cone_skip else "")
     group = builder.ensure_pom_group(height, name=f"POM bench {height.name} {label}",
                                      max_steps=steps, refinement=refinement, refine_steps=REFINEMENTS[refinement],
                                      depth_units=depth_units, clamp_uv=True, interpolation="Linear", search=search,
-                                     stops=stops)
+                                     stops=stops, cone_skip=cone_skip)
     material, tree, emission = render.emission_material(f"nodes {label}", obj=plane)
     node = builder.pom_node(tree, group)
     value, tile = _depth_values(depth, depth_units)
