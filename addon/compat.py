@@ -86,16 +86,21 @@ def cycles_early_out(tracer, steps, shadow_steps):
     return shadow_steps == 0
 
 
-# Cycles' SVM stack before 5.2 (peak slots per shader, 4.2's GLOG_v=5 compile summary) for the
-# brick wall's tracers, a rule fitted above the measurements. Exact brick tracer: 47 + 6 a cell step
-# (23 cells 185, 33 cells 245) and 4 to 7.3 a shadow sample (23 cells + 4 shadows 201, 5 cells + 24
-# shadows 252; 33 cells + 1 shadow 254, + 4 overflows), counted as 4 + 8 a sample; Camera Rays Only
-# adds 3 with self-shadow, 11 without (27 cells 220, 31 cells 244, 33 overflow), counted as 12.
-# Step tracer, at any stage count: 24 shadow samples 227 (230 camera rays only), 26 243, 28 253,
-# 30 overflow. Baked height: 32 samples 164, 48 228, 64 overflow.
+# Cycles' SVM stack before 5.2 for the brick wall's tracers: a rule per Blender, fitted below the
+# largest cases that compile (docs/tracing.md, "Cycles' shader stack before 5.2", has the peaks).
+# The exact brick tracer counts as base + a cell step × cells (+ self-shadow + a sample × samples)
+# (+ Camera Rays Only), at most SVM_STACK_SLOTS; the step tracer and the baked height take at most
+# so many samples at any step count. Measured on 4.2 to 4.5 (the same peaks: 33 cells 245, 34 over;
+# 24 samples at 5 cells 253; step tracer 27 samples 251; baked 54 samples 252) and on 5.0 and 5.1
+# (no peaks logged: the same cases fit, but the baked height only up to 44 samples, 45 over, and the
+# exact tracer at 33 cells with 1 sample overflows). Each rule keeps 3 to 6 samples in hand.
 SVM_STACK_SLOTS = 255
-EXACT_BRICK_STACK = (47, 6, 4, 8, 12)  # slots: base, a cell step, self-shadow, a sample, camera rays only
-SHADOW_STEPS_BEFORE_5_2 = {"brick steps": 24, "heightmap": 48}
+CYCLES_STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
+CYCLES_STACK_BEFORE_5_2 = {  # from (major, minor) on: exact brick (base, a cell step, self-shadow, a sample,
+    # camera rays only) in slots; the most samples of the step tracer and of the baked height
+    (4, 2): {"exact brick": (52, 6, 4, 8, 12), "brick steps": 24, "heightmap": 48},
+    (5, 0): {"exact brick": (52, 6, 4, 8, 12), "brick steps": 24, "heightmap": 40},
+}
 
 
 def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=False):
@@ -108,9 +113,10 @@ def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=Fals
     _check_tracer(tracer)
     if bpy.app.version >= (5, 2, 0):
         return shadow_steps
+    rule = CYCLES_STACK_BEFORE_5_2[max(v for v in CYCLES_STACK_BEFORE_5_2 if v <= bpy.app.version[:2])]
     if tracer != "exact brick":
-        return min(shadow_steps, SHADOW_STEPS_BEFORE_5_2[tracer])
-    base, per_cell, shadow, per_sample, camera_only = EXACT_BRICK_STACK
+        return min(shadow_steps, rule[tracer])
+    base, per_cell, shadow, per_sample, camera_only = rule[tracer]
     room = SVM_STACK_SLOTS - base - per_cell * steps - (camera_only if camera_rays_only else 0)
     if room < 0:
         return None

@@ -16,6 +16,7 @@ MODULES = (  # registered in this order, unregistered in reverse
     ".ui",
     ".backend_follow",  # after .ui, which registers the materials' settings
     ".assets",
+    ".saved_groups",
 )
 
 # Scene scripts say `from bumpkit import render`; in a user's Blender the extension lives at

@@ -114,6 +114,11 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         exact_refusal = exact_tracing_refusal(brick_values, dspatch, target, height_source, bake_size)
         if exact_refusal:
             raise ValueError(f"tracing='exact': {exact_refusal}")
+    tracer_kind = "exact brick" if tracing == "exact" else "heightmap" if bake_size else "brick steps"  # Cycles' costs
+    steps = (exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps) if tracing == "exact" else None
+    stack_refusal = cycles_stack_refusal(tracer_kind, steps, shadow_steps if self_shadow else 0, camera_rays_only)
+    if stack_refusal:
+        raise ValueError(stack_refusal)
     name = material.name
     height = height_source or brick_group(f"{name} Height", height_only=True, **brick_values)
     varied = None
@@ -138,14 +143,12 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     if tracing == "exact":
         from .brick_trace import ensure as ensure_exact_group
 
-        steps = exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps
-        early_out = early_out and compat.cycles_early_out("exact brick", steps, shadow_steps if self_shadow else 0)
+        early_out = early_out and compat.cycles_early_out(tracer_kind, steps, shadow_steps if self_shadow else 0)
         stops = early_out_stops(steps, camera_rays_only) if early_out else ()
         tracer = ensure_exact_group(height, name=f"{name} Tracing", cell_steps=steps,
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
                                     values=brick_values, stops=stops)
     else:
-        tracer_kind = "heightmap" if bake_size else "brick steps"  # a baked height: one texture read a step
         early_out = early_out and compat.cycles_early_out(tracer_kind, max_steps, shadow_steps if self_shadow else 0)
         stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out else ()
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
@@ -226,6 +229,30 @@ def exact_tracing_refusal(brick_values, dspatch=None, target="height", height_so
     if height_source is not None or bake_size:
         return "it traces the procedural brick only; allowed are no height_source and bake_size=0"
     return ""
+
+
+def cycles_stack_refusal(tracer, cell_steps, shadow_steps, camera_rays_only=False):
+    """Why Cycles' shader stack of this Blender cannot hold ``tracer`` (as
+    ``compat.cycles_stack_shadow_steps``) with these options, which would render black: a sentence
+    naming the parameter and its allowed values, or "" when it fits. ``shadow_steps`` 0: none."""
+    from ..addon.core.brick_trace import CELL_STEPS
+
+    fitting = compat.cycles_stack_shadow_steps(tracer, cell_steps, shadow_steps, camera_rays_only)
+    if fitting == shadow_steps:
+        return ""
+    where = " with camera_rays_only=True" if camera_rays_only else ""
+    if fitting is None:
+        most = max((n for n in range(1, CELL_STEPS.max + 1)
+                    if compat.cycles_stack_shadow_steps(tracer, n, 0, camera_rays_only) is not None), default=0)
+        return (f"cell_steps={cell_steps}: {compat.CYCLES_STACK_REASON} for more than {most} cell steps of the exact "
+                f"tracer{where}; allowed are 1 to {most}, or tracing='steps'")
+    if fitting == 0:
+        return (f"shadow_steps={shadow_steps}: {compat.CYCLES_STACK_REASON} for self-shadow of the exact tracer "
+                f"with {cell_steps} cell steps{where}; allowed is self_shadow=False, or fewer cell_steps")
+    named = {"exact brick": f"the exact tracer with {cell_steps} cell steps", "brick steps": "the step tracer",
+             "heightmap": "the step tracer on a baked height"}[tracer]
+    return (f"shadow_steps={shadow_steps}: {compat.CYCLES_STACK_REASON} for more self-shadow samples of "
+            f"{named}{where}; allowed are 1 to {fitting}, or self_shadow=False")
 
 
 def exact_cell_steps(depth, brick_values):

@@ -295,9 +295,11 @@ def ensure_group(name, options, build):
 
     The same options reuse the existing group. Changed options build a new tree, remap every
     user of the old one to it and take over the name, so materials stay linked and no
-    "….001" copies remain; if ``build`` fails, the old group is left as it was.
+    "….001" copies remain; if ``build`` fails, the old group is left as it was. Where this
+    Blender's Cycles needs the components read as dot products, the signature says so
+    (:data:`DOT_COMPONENTS`), so a group built by a Blender that keeps Separate XYZ is rebuilt.
     """
-    signature = json.dumps(options, sort_keys=True)
+    signature = _signature(options)
     old = bpy.data.node_groups.get(name)
     if old is not None and old.bl_idname == "ShaderNodeTree" and old.get("bumpkit_options") == signature:
         return old
@@ -315,6 +317,38 @@ def ensure_group(name, options, build):
         bpy.data.node_groups.remove(old)
     tree.name = name
     return tree
+
+
+# The signature entry of a group whose Separate XYZ reads became dot products (Cycles before 5.2).
+DOT_COMPONENTS = ("components", "dot products")
+
+
+def _signature(options):
+    if compat.separate_xyz_holds_unread_outputs():
+        options = {**options, DOT_COMPONENTS[0]: DOT_COMPONENTS[1]}
+    return json.dumps(options, sort_keys=True)
+
+
+def read_saved_components_as_dots():
+    """Give every local Bumpkit group of the open file whose Separate XYZ reads a Blender from
+    5.2 kept (a file saved there) the dot products this Blender's Cycles needs, in place: the
+    tree :func:`ensure_group` builds here for the same options, so nothing else needs a rebuild.
+    Before 5.2 only (:func:`compat.separate_xyz_holds_unread_outputs`); returns the groups changed.
+    """
+    if not compat.separate_xyz_holds_unread_outputs():
+        return []
+    changed = []
+    for tree in bpy.data.node_groups:
+        saved = tree.get("bumpkit_options")
+        if tree.bl_idname != "ShaderNodeTree" or tree.library is not None or not isinstance(saved, str):
+            continue
+        options = json.loads(saved)
+        if options.get(DOT_COMPONENTS[0]) == DOT_COMPONENTS[1]:
+            continue
+        _read_components_as_dots(tree)
+        tree["bumpkit_options"] = _signature(options)
+        changed.append(tree)
+    return changed
 
 
 _UNIT_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

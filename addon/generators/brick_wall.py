@@ -31,7 +31,7 @@ TRACING = Choice("Tracing", (("AUTO", "Auto", "exact bricks where they apply (Be
                  "AUTO", "how the view ray finds the bricks")
 
 
-STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
+STACK_REASON = compat.CYCLES_STACK_REASON
 
 
 def tracing(values):

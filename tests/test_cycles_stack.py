@@ -1,0 +1,194 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Cycles' shader stack before Blender 5.2 (255 slots; a shader over it compiles empty and renders
+black, "out of SVM stack space"): the brick wall's largest tracers that
+``compat.cycles_stack_shadow_steps`` allows compile, the public builder refuses what would not,
+and a group saved with the Separate XYZ reads of 5.2+ gets this Blender's dot products on load."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from bumpkit import render
+from bumpkit.addon import compat
+from bumpkit.addon.core import brick as brick_core
+from bumpkit.addon.generators.brick_wall import SIDEBAR_DEFAULTS
+from bumpkit.node_groups.brick_wall import brick_wall_material, cycles_stack_refusal
+from bumpkit.node_groups.graph import DOT_COMPONENTS
+
+BEFORE_5_2 = bpy.app.version < (5, 2, 0)
+OVERFLOW = "out of SVM stack space"  # Cycles logs it to stdout or stderr, by version
+# the sidebar's brick: Cycles folds constants, so the measured cases used these values
+BRICK = brick_core.keyword_values({p.name: SIDEBAR_DEFAULTS.get(p.name, p.default) for p in brick_core.PARAMS})
+
+
+def _most_cells(camera_rays_only):
+    return max(n for n in range(1, 65) if compat.cycles_stack_shadow_steps("exact brick", n, 0, camera_rays_only)
+               is not None)
+
+
+def _largest_allowed():
+    """The rule's largest cases on this Blender: build_brick_wall keywords by label."""
+    cases = {}
+    for camera in (False, True):
+        cells = _most_cells(camera)
+        cases[f"exact {cells} cells, camera {camera}"] = dict(tracing="exact", cell_steps=cells,
+                                                              camera_rays_only=camera)
+        for cells in (5, 23):
+            samples = compat.cycles_stack_shadow_steps("exact brick", cells, 64, camera)
+            cases[f"exact {cells} cells {samples} samples, camera {camera}"] = dict(
+                tracing="exact", cell_steps=cells, self_shadow=True, shadow_steps=samples, camera_rays_only=camera)
+        samples = compat.cycles_stack_shadow_steps("brick steps", None, 64, camera)
+        cases[f"steps {samples} samples, camera {camera}"] = dict(self_shadow=True, shadow_steps=samples,
+                                                                 camera_rays_only=camera)
+    samples = compat.cycles_stack_shadow_steps("heightmap", None, 64)
+    for search in ("linear", "cone"):
+        cases[f"baked {search} {samples} samples"] = dict(bake_size=512, search=search, self_shadow=True,
+                                                          shadow_steps=samples)
+    return cases
+
+
+@pytest.mark.skipif(not BEFORE_5_2, reason="from 5.2 every tracer fits Cycles' stack")
+def test_the_largest_brick_walls_the_rule_allows_fit_cycles_stack(capfd):
+    """Each on its own plane, one render: Cycles compiles every one (no "out of SVM stack
+    space") and each is lit."""
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
+    render.sun((0.3, -0.4, -1.0), strength=3.0)
+    cases = _largest_allowed()
+    planes = []
+    for i, (label, options) in enumerate(cases.items()):
+        plane = render.uv_plane(size=2.0)
+        plane.location.x = 10.0 * i
+        planes.append(plane)
+        brick_wall_material(f"Largest {i}", obj=plane, depth=0.05, **options, **BRICK)
+    capfd.readouterr()
+    render.render(resolution=(4, 4), samples=1)
+    printed = "".join(capfd.readouterr())
+    over = [label for i, label in enumerate(cases) if f'"Largest {i}"' in printed]
+    assert OVERFLOW not in printed, f"over Cycles' stack: {over}"
+
+
+def test_the_public_builder_refuses_a_tracer_over_cycles_stack_and_builds_nothing():
+    """Before 5.2, one line naming the parameter and the allowed values, and no material, group
+    or image left; the largest allowed one builds. From 5.2 nothing is refused."""
+    if not BEFORE_5_2:
+        assert cycles_stack_refusal("brick steps", None, 64) == ""
+        assert cycles_stack_refusal("exact brick", 64, 64, camera_rays_only=True) == ""
+        return
+    steps = compat.cycles_stack_shadow_steps("brick steps", None, 64)
+    baked = compat.cycles_stack_shadow_steps("heightmap", None, 64)
+    cells = _most_cells(False)
+    reason = "Cycles before Blender 5.2 has too little shader stack"
+    refused = [
+        (dict(self_shadow=True, shadow_steps=steps + 1),
+         rf"shadow_steps={steps + 1}: {reason} for more self-shadow samples of the step tracer; "
+         rf"allowed are 1 to {steps}, or self_shadow=False"),
+        (dict(self_shadow=True, shadow_steps=baked + 1, bake_size=64),
+         rf"shadow_steps={baked + 1}: {reason} for more self-shadow samples of the step tracer on a baked height; "
+         rf"allowed are 1 to {baked}, or self_shadow=False"),
+        (dict(tracing="exact", cell_steps=cells + 1),
+         rf"cell_steps={cells + 1}: {reason} for more than {cells} cell steps of the exact tracer; "
+         rf"allowed are 1 to {cells}, or tracing='steps'"),
+        (dict(tracing="exact", cell_steps=_most_cells(True) + 1, camera_rays_only=True),
+         rf"cell_steps={_most_cells(True) + 1}: {reason} for more than {_most_cells(True)} cell steps of the exact "
+         rf"tracer with camera_rays_only=True; allowed are 1 to {_most_cells(True)}, or tracing='steps'"),
+        (dict(tracing="exact", cell_steps=cells, self_shadow=True, shadow_steps=1),
+         rf"shadow_steps=1: {reason} for self-shadow of the exact tracer with {cells} cell steps; "
+         rf"allowed is self_shadow=False, or fewer cell_steps"),
+    ]
+    for options, message in refused:
+        before = (set(bpy.data.node_groups), set(bpy.data.images))
+        with pytest.raises(ValueError, match=f"^{message}$"):
+            brick_wall_material("Over", **options)
+        assert "Over" not in bpy.data.materials and (set(bpy.data.node_groups), set(bpy.data.images)) == before
+    assert brick_wall_material("Fits", self_shadow=True, shadow_steps=steps)["bumpkit_brick_wall"]
+
+
+def _held_separate_xyz(tree):
+    """Separate XYZ nodes with an output that nothing reads (what holds Cycles' stack before 5.2)."""
+    return [n for n in tree.nodes if n.bl_idname == "ShaderNodeSeparateXYZ" and not all(s.is_linked for s in n.outputs)]
+
+
+def _bumpkit_groups():
+    return [g for g in bpy.data.node_groups if "bumpkit_options" in g]
+
+
+# the step tracer at 64 steps with 16 samples: before 5.2 over 255 slots with Separate XYZ reads
+HEAVY = dict(max_steps=64, self_shadow=True, shadow_steps=16, **BRICK)
+
+
+def _heavy_wall_scene():
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
+    render.sun((0.3, -0.4, -1.0), strength=3.0)
+    return brick_wall_material("Saved", obj=render.uv_plane(size=2.0), **HEAVY)
+
+
+def test_a_group_saved_with_separate_xyz_reads_gets_dot_products_on_load_before_5_2(addon, tmp_path, monkeypatch,
+                                                                                    capfd):
+    """A file whose groups keep Separate XYZ (built as 5.2+ builds them) loaded where Cycles holds
+    their unread outputs: the load turns them into this Blender's own groups (reused by the next
+    build, so nothing else is rebuilt), and the wall renders (before 5.2 it rendered black)."""
+    monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: False)  # as 5.2+ builds
+    _heavy_wall_scene()
+    assert any(_held_separate_xyz(g) for g in _bumpkit_groups())
+    capfd.readouterr()
+    saved_image = render.render(resolution=(8, 8), samples=1).combined
+    assert (OVERFLOW in "".join(capfd.readouterr())) == BEFORE_5_2  # the black a newer Blender's file gave here
+    path = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+
+    monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: True)  # as Blender before 5.2 loads
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    groups = _bumpkit_groups()
+    assert groups and not any(_held_separate_xyz(g) for g in groups)
+    assert all(json.loads(g["bumpkit_options"]).get(DOT_COMPONENTS[0]) == DOT_COMPONENTS[1] for g in groups)
+    pointers = {g.name: g.as_pointer() for g in groups}
+    brick_wall_material("Saved", **HEAVY)  # the same options: every group reused as loaded
+    assert {g.name: g.as_pointer() for g in _bumpkit_groups()} == pointers
+    capfd.readouterr()
+    image = render.render(resolution=(8, 8), samples=1).combined
+    assert OVERFLOW not in "".join(capfd.readouterr())
+    assert image[..., :3].max() > 0.05
+    if not BEFORE_5_2:  # the dot products read the same components: the same image
+        assert np.array_equal(image, saved_image)
+
+
+OLDER_PYTHON = os.environ.get("BUMPKIT_OLDER_BPY_PYTHON")  # a Python with bpy 4.5 to 5.1 (4.4 and older
+# cannot read a file saved from 5.0 on)
+OPEN_ON_OLDER = """
+import json, os, sys
+import bpy, bumpkit
+from bumpkit import render
+from bumpkit.addon import compat
+bumpkit.register()
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+held = sum(n.bl_idname == "ShaderNodeSeparateXYZ" and not all(s.is_linked for s in n.outputs)
+           for g in bpy.data.node_groups if "bumpkit_options" in g for n in g.nodes)
+image = render.render(resolution=(8, 8), samples=1).combined
+print("BUMPKIT-OLDER " + json.dumps({"version": list(bpy.app.version), "held": held,
+                                      "lit": float(image[..., :3].max())}), flush=True)
+compat.exit_bpy_module(0)
+"""
+
+
+@pytest.mark.render  # in the child
+@pytest.mark.skipif(not (OLDER_PYTHON and not BEFORE_5_2),
+                    reason="needs BUMPKIT_OLDER_BPY_PYTHON (bpy 4.5 to 5.1) and this Blender 5.2 or later")
+def test_a_file_saved_here_opens_on_an_older_blender_with_dot_products(tmp_path):
+    _heavy_wall_scene()
+    path = tmp_path / "newer.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    (tmp_path / "path").mkdir()
+    (tmp_path / "path" / "bumpkit").symlink_to(Path(__file__).resolve().parents[1])  # this checkout
+    run = subprocess.run([OLDER_PYTHON, "-c", OPEN_ON_OLDER, str(path)], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "path"), os.environ.get("PYTHONPATH", "")])}, timeout=600)
+    lines = [line for line in run.stdout.splitlines() if line.startswith("BUMPKIT-OLDER ")]
+    assert lines, run.stdout[-2000:] + run.stderr[-2000:]
+    report = json.loads(lines[0].split(" ", 1)[1])
+    assert report["version"] < [5, 2, 0] and report["held"] == 0 and report["lit"] > 0.05, report
+    assert OVERFLOW not in run.stdout + run.stderr
