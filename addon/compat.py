@@ -93,7 +93,7 @@ def cycles_early_out(tracer, steps, shadow_steps):
 # so many samples at any step count. Measured on 4.2 to 4.5 (the same peaks: 33 cells 245, 34 over;
 # 24 samples at 5 cells 253; step tracer 27 samples 251; baked 54 samples 252) and on 5.0 and 5.1
 # (no peaks logged: the same cases fit, but the baked height only up to 44 samples, 45 over, and the
-# exact tracer at 33 cells with 1 sample overflows). Each rule keeps 3 to 6 samples in hand.
+# exact tracer at 33 cells with 1 sample overflows). The rule keeps 3 or more samples in hand.
 SVM_STACK_SLOTS = 255
 CYCLES_STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
 CYCLES_STACK_BEFORE_5_2 = {  # from (major, minor) on: exact brick (base, a cell step, self-shadow, a sample,
