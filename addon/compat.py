@@ -71,7 +71,8 @@ def cycles_early_out(tracer, steps, shadow_steps):
 
     Cycles' SVM has 255 stack slots per shader and compiles a shader that needs more as an empty
     one (black, "out of SVM stack space"). Measured on every bpy from 4.2 to 5.3 (the figures:
-    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits. Before, with the
+    docs/tracing.md, "Early-out branches in Cycles"): from 5.2 every tree fits (the exact
+    brick's within the cell steps :func:`cycles_stack_shadow_steps` allows). Before, with the
     groups' components read as dot products (:func:`separate_xyz_holds_unread_outputs`), a
     tracer's tree needs the same slots at any stage count; the heightmap tracer's fits with
     self-shadow (up to ``EARLY_OUT_SHADOW_STEPS_BEFORE_5_2`` samples), the brick tracers' only
@@ -86,21 +87,25 @@ def cycles_early_out(tracer, steps, shadow_steps):
     return shadow_steps == 0
 
 
-# Cycles' SVM stack before 5.2 for the brick wall's tracers: a rule per Blender, fitted below the
-# largest cases that compile (docs/tracing.md, "Cycles' shader stack before 5.2", has the peaks).
-# The exact brick tracer counts as base + a cell step × cells (+ self-shadow + a sample × samples)
+# Cycles' SVM stack for the brick wall's tracers: a rule per Blender, fitted below the largest cases
+# that compile (docs/tracing.md, "Cycles' shader stack for the brick wall", has the figures). The
+# exact brick tracer counts as base + a cell step × cells (+ self-shadow + a sample × samples)
 # (+ Camera Rays Only), at most SVM_STACK_SLOTS; the step tracer and the baked height take at most
-# so many samples at any step count. Measured on 4.2 to 4.5 (the same peaks: 33 cells 245, 34 over;
-# 24 samples at 5 cells 253; step tracer 27 samples 251; baked 54 samples 252) and on 5.0 and 5.1
-# (no peaks logged: the same cases fit, but the baked height only up to 44 samples, 45 over, and the
-# exact tracer at 33 cells with 1 sample overflows). The rule keeps 3 or more samples in hand.
+# so many samples at any step count (None: any). Measured on 4.2 to 4.5 (the same peaks: 33 cells
+# 245, 34 over; 24 samples at 5 cells 253; step tracer 27 samples 251; baked 54 samples 252); on 5.0
+# and 5.1 (no peaks logged: the same cases fit, but the baked height only up to 44 samples, 45 over,
+# and the exact tracer at 33 cells with 1 sample overflows); on 5.2 and 5.3 (the groups keep Separate
+# XYZ: every sample count fits, the exact tracer up to 37 cells without self-shadow, 36 with it, one
+# fewer with Camera Rays Only). The rule keeps 3 or more samples, or a cell step, in hand.
 SVM_STACK_SLOTS = 255
-CYCLES_STACK_REASON = "Cycles before Blender 5.2 has too little shader stack"
-CYCLES_STACK_BEFORE_5_2 = {  # from (major, minor) on: exact brick (base, a cell step, self-shadow, a sample,
+CYCLES_STACK_RULES = {  # from (major, minor) on: exact brick (base, a cell step, self-shadow, a sample,
     # camera rays only) in slots; the most samples of the step tracer and of the baked height
     (4, 2): {"exact brick": (52, 6, 4, 8, 12), "brick steps": 24, "heightmap": 48},
     (5, 0): {"exact brick": (52, 6, 4, 8, 12), "brick steps": 24, "heightmap": 40},
+    (5, 2): {"exact brick": (39, 6, 6, 0, 6), "brick steps": None, "heightmap": None},
 }
+CYCLES_STACK_REASON = ("Cycles before Blender 5.2 has too little shader stack" if bpy.app.version < (5, 2, 0)
+                       else "Cycles has too little shader stack")
 
 
 def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=False):
@@ -108,19 +113,19 @@ def cycles_stack_shadow_steps(tracer, steps, shadow_steps, camera_rays_only=Fals
     ``tracer`` ("exact brick" with ``steps`` cell steps, "brick steps", or "heightmap": the
     baked height) fits Cycles' SVM stack of this Blender; None when it does not fit even without
     self-shadow. A shader over the stack compiles empty and renders black ("out of SVM stack
-    space"); from 5.2 every tracer fits.
+    space").
     """
     _check_tracer(tracer)
-    if bpy.app.version >= (5, 2, 0):
-        return shadow_steps
-    rule = CYCLES_STACK_BEFORE_5_2[max(v for v in CYCLES_STACK_BEFORE_5_2 if v <= bpy.app.version[:2])]
+    rule = CYCLES_STACK_RULES[max(v for v in CYCLES_STACK_RULES if v <= bpy.app.version[:2])]
     if tracer != "exact brick":
-        return min(shadow_steps, rule[tracer])
+        return shadow_steps if rule[tracer] is None else min(shadow_steps, rule[tracer])
     base, per_cell, shadow, per_sample, camera_only = rule[tracer]
     room = SVM_STACK_SLOTS - base - per_cell * steps - (camera_only if camera_rays_only else 0)
     if room < 0:
         return None
-    return min(shadow_steps, max(0, (room - shadow) // per_sample))
+    if room < shadow:
+        return 0
+    return shadow_steps if per_sample == 0 else min(shadow_steps, (room - shadow) // per_sample)
 
 
 def separate_xyz_holds_unread_outputs():

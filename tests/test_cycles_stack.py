@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Cycles' shader stack before Blender 5.2 (255 slots; a shader over it compiles empty and renders
-black, "out of SVM stack space"): the brick wall's largest tracers that
-``compat.cycles_stack_shadow_steps`` allows compile, the public builder refuses what would not,
-and a group saved with the Separate XYZ reads of 5.2+ gets this Blender's dot products on load."""
+"""Cycles' shader stack (255 slots; a shader over it compiles empty and renders black, "out of SVM
+stack space"): the brick wall's largest tracers that ``compat.cycles_stack_shadow_steps`` allows
+on this Blender compile, the public builder refuses what would not, and a group saved with the
+Separate XYZ reads of 5.2+ gets the dot products of a Blender before 5.2 on load."""
 
 import json
 import os
@@ -27,44 +27,46 @@ OVERFLOW = "out of SVM stack space"  # Cycles logs it to stdout or stderr, by ve
 BRICK = brick_core.keyword_values({p.name: SIDEBAR_DEFAULTS.get(p.name, p.default) for p in brick_core.PARAMS})
 
 
-def _most_cells(camera_rays_only):
-    return max(n for n in range(1, 65) if compat.cycles_stack_shadow_steps("exact brick", n, 0, camera_rays_only)
-               is not None)
+def _most_cells(camera_rays_only, shadow_steps=0):
+    """The most cell steps of the exact tracer the rule allows with ``shadow_steps`` samples."""
+    return max(n for n in range(1, 65)
+               if compat.cycles_stack_shadow_steps("exact brick", n, shadow_steps, camera_rays_only) == shadow_steps)
 
 
 def _largest_allowed():
-    """The rule's largest cases on this Blender: build_brick_wall keywords by label."""
+    """The rule's largest cases on this Blender: build_brick_wall keywords by label. Where the rule
+    allows every sample count (from 5.2; measured up to 64 at 256 steps), 8 samples: the heavy
+    builds take minutes, and the sample count there is no bound."""
     cases = {}
     for camera in (False, True):
         cells = _most_cells(camera)
         cases[f"exact {cells} cells, camera {camera}"] = dict(tracing="exact", cell_steps=cells,
                                                               camera_rays_only=camera)
-        for cells in (5, 23):
+        for cells in (5, 23, _most_cells(camera, 1)):
             samples = compat.cycles_stack_shadow_steps("exact brick", cells, 64, camera)
+            samples = 8 if samples == 64 else samples
             cases[f"exact {cells} cells {samples} samples, camera {camera}"] = dict(
                 tracing="exact", cell_steps=cells, self_shadow=True, shadow_steps=samples, camera_rays_only=camera)
         samples = compat.cycles_stack_shadow_steps("brick steps", None, 64, camera)
-        cases[f"steps {samples} samples, camera {camera}"] = dict(self_shadow=True, shadow_steps=samples,
-                                                                 camera_rays_only=camera)
+        if samples < 64:
+            cases[f"steps {samples} samples, camera {camera}"] = dict(self_shadow=True, shadow_steps=samples,
+                                                                     camera_rays_only=camera)
     samples = compat.cycles_stack_shadow_steps("heightmap", None, 64)
-    for search in ("linear", "cone"):
+    for search in ("linear", "cone") if samples < 64 else ():
         cases[f"baked {search} {samples} samples"] = dict(bake_size=512, search=search, self_shadow=True,
                                                           shadow_steps=samples)
     return cases
 
 
-@pytest.mark.skipif(not BEFORE_5_2, reason="from 5.2 every tracer fits Cycles' stack")
 def test_the_largest_brick_walls_the_rule_allows_fit_cycles_stack(capfd):
     """Each on its own plane, one render: Cycles compiles every one (no "out of SVM stack
-    space") and each is lit."""
+    space")."""
     render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
     render.sun((0.3, -0.4, -1.0), strength=3.0)
     cases = _largest_allowed()
-    planes = []
-    for i, (label, options) in enumerate(cases.items()):
+    for i, options in enumerate(cases.values()):
         plane = render.uv_plane(size=2.0)
         plane.location.x = 10.0 * i
-        planes.append(plane)
         brick_wall_material(f"Largest {i}", obj=plane, depth=0.05, **options, **BRICK)
     capfd.readouterr()
     render.render(resolution=(4, 4), samples=1)
@@ -74,39 +76,39 @@ def test_the_largest_brick_walls_the_rule_allows_fit_cycles_stack(capfd):
 
 
 def test_the_public_builder_refuses_a_tracer_over_cycles_stack_and_builds_nothing():
-    """Before 5.2, one line naming the parameter and the allowed values, and no material, group
-    or image left; the largest allowed one builds. From 5.2 nothing is refused."""
-    if not BEFORE_5_2:
-        assert cycles_stack_refusal("brick steps", None, 64) == ""
-        assert cycles_stack_refusal("exact brick", 64, 64, camera_rays_only=True) == ""
-        return
-    steps = compat.cycles_stack_shadow_steps("brick steps", None, 64)
-    baked = compat.cycles_stack_shadow_steps("heightmap", None, 64)
-    cells = _most_cells(False)
-    reason = "Cycles before Blender 5.2 has too little shader stack"
+    """One line naming the parameter and the allowed values, and no material, group or image
+    left; the largest allowed one builds. From 5.2 only the exact tracer's cell steps are bounded."""
+    reason = compat.CYCLES_STACK_REASON
+    cells, camera_cells = _most_cells(False), _most_cells(True)
     refused = [
-        (dict(self_shadow=True, shadow_steps=steps + 1),
-         rf"shadow_steps={steps + 1}: {reason} for more self-shadow samples of the step tracer; "
-         rf"allowed are 1 to {steps}, or self_shadow=False"),
-        (dict(self_shadow=True, shadow_steps=baked + 1, bake_size=64),
-         rf"shadow_steps={baked + 1}: {reason} for more self-shadow samples of the step tracer on a baked height; "
-         rf"allowed are 1 to {baked}, or self_shadow=False"),
         (dict(tracing="exact", cell_steps=cells + 1),
          rf"cell_steps={cells + 1}: {reason} for more than {cells} cell steps of the exact tracer; "
          rf"allowed are 1 to {cells}, or tracing='steps'"),
-        (dict(tracing="exact", cell_steps=_most_cells(True) + 1, camera_rays_only=True),
-         rf"cell_steps={_most_cells(True) + 1}: {reason} for more than {_most_cells(True)} cell steps of the exact "
-         rf"tracer with camera_rays_only=True; allowed are 1 to {_most_cells(True)}, or tracing='steps'"),
+        (dict(tracing="exact", cell_steps=camera_cells + 1, camera_rays_only=True),
+         rf"cell_steps={camera_cells + 1}: {reason} for more than {camera_cells} cell steps of the exact "
+         rf"tracer with camera_rays_only=True; allowed are 1 to {camera_cells}, or tracing='steps'"),
         (dict(tracing="exact", cell_steps=cells, self_shadow=True, shadow_steps=1),
          rf"shadow_steps=1: {reason} for self-shadow of the exact tracer with {cells} cell steps; "
          rf"allowed is self_shadow=False, or fewer cell_steps"),
     ]
+    steps = compat.cycles_stack_shadow_steps("brick steps", None, 64)
+    baked = compat.cycles_stack_shadow_steps("heightmap", None, 64)
+    assert (steps < 64 and baked < 64) == BEFORE_5_2
+    if BEFORE_5_2:
+        refused += [
+            (dict(self_shadow=True, shadow_steps=steps + 1),
+             rf"shadow_steps={steps + 1}: {reason} for more self-shadow samples of the step tracer; "
+             rf"allowed are 1 to {steps}, or self_shadow=False"),
+            (dict(self_shadow=True, shadow_steps=baked + 1, bake_size=64),
+             rf"shadow_steps={baked + 1}: {reason} for more self-shadow samples of the step tracer on a baked "
+             rf"height; allowed are 1 to {baked}, or self_shadow=False"),
+        ]
     for options, message in refused:
         before = (set(bpy.data.node_groups), set(bpy.data.images))
         with pytest.raises(ValueError, match=f"^{message}$"):
             brick_wall_material("Over", **options)
         assert "Over" not in bpy.data.materials and (set(bpy.data.node_groups), set(bpy.data.images)) == before
-    assert brick_wall_material("Fits", self_shadow=True, shadow_steps=steps)["bumpkit_brick_wall"]
+    assert brick_wall_material("Fits", tracing="exact", cell_steps=cells)["bumpkit_brick_wall"]
 
 
 def _held_separate_xyz(tree):
