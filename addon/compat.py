@@ -96,7 +96,7 @@ def cycles_early_out(tracer, steps, shadow_steps):
 # and 5.1 (no peaks logged: the same cases fit, but the baked height only up to 44 samples, 45 over,
 # and the exact tracer at 33 cells with 1 sample overflows); on 5.2 and 5.3 (the groups keep Separate
 # XYZ: every sample count fits, the exact tracer up to 37 cells without self-shadow, 36 with it, one
-# fewer with Camera Rays Only). The rule keeps 3 or more samples, or a cell step, in hand.
+# fewer with Camera Rays Only). In hand: 3 or more samples; a cell step from 5.2, 10 slots before.
 SVM_STACK_SLOTS = 255
 CYCLES_STACK_RULES = {  # from (major, minor) on: exact brick (base, a cell step, self-shadow, a sample,
     # camera rays only) in slots; the most samples of the step tracer and of the baked height

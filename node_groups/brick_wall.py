@@ -115,7 +115,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         if exact_refusal:
             raise ValueError(f"tracing='exact': {exact_refusal}")
     tracer_kind = "exact brick" if tracing == "exact" else "heightmap" if bake_size else "brick steps"  # Cycles' costs
-    steps = (exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps) if tracing == "exact" else None
+    steps = None if tracing != "exact" else exact_cell_steps(depth, brick_values) if cell_steps is None else cell_steps
     stack_refusal = cycles_stack_refusal(tracer_kind, steps, shadow_steps if self_shadow else 0, camera_rays_only)
     if stack_refusal:
         raise ValueError(stack_refusal)

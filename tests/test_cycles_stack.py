@@ -7,7 +7,6 @@ Separate XYZ reads of 5.2+ gets the dot products of a Blender before 5.2 on load
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import bpy
@@ -36,7 +35,7 @@ def _most_cells(camera_rays_only, shadow_steps=0):
 def _largest_allowed():
     """The rule's largest cases on this Blender: build_brick_wall keywords by label. Where the rule
     allows every sample count (from 5.2; measured up to 64 at 256 steps), 8 samples: the heavy
-    builds take minutes, and the sample count there is no bound."""
+    builds take minutes, and there the sample count bounds nothing."""
     cases = {}
     for camera in (False, True):
         cells = _most_cells(camera)
@@ -187,8 +186,9 @@ def test_a_file_saved_here_opens_on_an_older_blender_with_dot_products(tmp_path)
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     (tmp_path / "path").mkdir()
     (tmp_path / "path" / "bumpkit").symlink_to(Path(__file__).resolve().parents[1])  # this checkout
+    search_path = os.pathsep.join([str(tmp_path / "path"), os.environ.get("PYTHONPATH", "")])
     run = subprocess.run([OLDER_PYTHON, "-c", OPEN_ON_OLDER, str(path)], capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "path"), os.environ.get("PYTHONPATH", "")])}, timeout=600)
+                         env={**os.environ, "PYTHONPATH": search_path}, timeout=600)
     lines = [line for line in run.stdout.splitlines() if line.startswith("BUMPKIT-OLDER ")]
     assert lines, run.stdout[-2000:] + run.stderr[-2000:]
     report = json.loads(lines[0].split(" ", 1)[1])
