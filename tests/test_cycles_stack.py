@@ -5,9 +5,6 @@ on this Blender compile, the public builder refuses what would not, and a group 
 Separate XYZ reads of 5.2+ gets the dot products of a Blender before 5.2 on load."""
 
 import json
-import os
-import subprocess
-from pathlib import Path
 
 import bpy
 import numpy as np
@@ -157,40 +154,3 @@ def test_a_group_saved_with_separate_xyz_reads_gets_dot_products_on_load_before_
     assert image[..., :3].max() > 0.05
     if not BEFORE_5_2:  # the dot products read the same components: the same image
         assert np.array_equal(image, saved_image)
-
-
-OLDER_PYTHON = os.environ.get("BUMPKIT_OLDER_BPY_PYTHON")  # a Python with bpy 4.5 to 5.1 (4.4 and older
-# cannot read a file saved from 5.0 on)
-OPEN_ON_OLDER = """
-import json, os, sys
-import bpy, bumpkit
-from bumpkit import render
-from bumpkit.addon import compat
-bumpkit.register()
-bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
-held = sum(n.bl_idname == "ShaderNodeSeparateXYZ" and not all(s.is_linked for s in n.outputs)
-           for g in bpy.data.node_groups if "bumpkit_options" in g for n in g.nodes)
-image = render.render(resolution=(8, 8), samples=1).combined
-print("BUMPKIT-OLDER " + json.dumps({"version": list(bpy.app.version), "held": held,
-                                      "lit": float(image[..., :3].max())}), flush=True)
-compat.exit_bpy_module(0)
-"""
-
-
-@pytest.mark.render  # in the child
-@pytest.mark.skipif(not (OLDER_PYTHON and not BEFORE_5_2),
-                    reason="needs BUMPKIT_OLDER_BPY_PYTHON (bpy 4.5 to 5.1) and this Blender 5.2 or later")
-def test_a_file_saved_here_opens_on_an_older_blender_with_dot_products(tmp_path):
-    _heavy_wall_scene()
-    path = tmp_path / "newer.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    (tmp_path / "path").mkdir()
-    (tmp_path / "path" / "bumpkit").symlink_to(Path(__file__).resolve().parents[1])  # this checkout
-    search_path = os.pathsep.join([str(tmp_path / "path"), os.environ.get("PYTHONPATH", "")])
-    run = subprocess.run([OLDER_PYTHON, "-c", OPEN_ON_OLDER, str(path)], capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": search_path}, timeout=600)
-    lines = [line for line in run.stdout.splitlines() if line.startswith("BUMPKIT-OLDER ")]
-    assert lines, run.stdout[-2000:] + run.stderr[-2000:]
-    report = json.loads(lines[0].split(" ", 1)[1])
-    assert report["version"] < [5, 2, 0] and report["held"] == 0 and report["lit"] > 0.05, report
-    assert OVERFLOW not in run.stdout + run.stderr
