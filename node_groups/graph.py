@@ -483,7 +483,7 @@ def read_saved_components_as_dots():
         options = json.loads(saved)
         if options.get(DOT_COMPONENTS[0]) == DOT_COMPONENTS[1]:
             continue
-        _read_components_as_dots(tree)
+        _read_components_as_dots(tree, _Layout(deferred=False))  # a loaded tree: each write at once
         tree["bumpkit_options"] = _signature(options)
         changed.append(tree)
     return changed
