@@ -63,9 +63,14 @@ def mortar_shares(g, mortar, equal, cx, cy):
     return mx, 1.0 - mx, 1.0 - mortar
 
 
+def slope_noise(g, brick_id, seed):
+    """The White Noise 3D at (id, seed, 0) that ``core.brick.brick_random`` reads: (value, colour)."""
+    return _white_noise(g, g.combine(brick_id, seed, 0.0))
+
+
 def random_slopes(g, brick_id, seed):
     """r0, tx, ty of ``core.brick.brick_random`` (White Noise 3D at (id, seed, 0))."""
-    r0, a = _white_noise(g, g.combine(brick_id, seed, 0.0))
+    r0, a = slope_noise(g, brick_id, seed)
     a_rgb = g.separate(a)  # 2a - 1 fused: the doubling is exact, so it equals core.brick's steps
     return r0, g.math("MULTIPLY_ADD", a_rgb[1], 2.0, -1.0), g.math("MULTIPLY_ADD", a_rgb[2], 2.0, -1.0)
 
@@ -77,6 +82,20 @@ def brick_color(g, brick_id, mask, not_mask, seed, variance, brick_rgb, mortar_r
     offset = g.scale(g.vmath("MULTIPLY_ADD", rgb, 2.0, -1.0), variance)  # fused: the doubling is exact
     varied = g.vmath("MAXIMUM", g.vmath("MINIMUM", brick_rgb + offset, 1.0), 0.0)
     return g.scale(mortar_rgb, not_mask) + g.scale(varied, mask)
+
+
+def piece_color(g, brick_id, mask, seed, variance, brick_rgb, mortar_rgb):
+    """:func:`brick_color` with the colour values built in (numbers, RGB tuples): the brick's
+    varied colour ``rgb·2·variance + (brick − variance)`` (one node; the clamp to 0..1 only
+    where the variance can leave it) where ``mask`` is 1, the mortar's where it is 0 (a Mix
+    node, exact at both ends); the same colour up to float rounding."""
+    _, rgb = _white_noise(g, g.combine(brick_id, seed, 1.0))
+    varied = g.vmath("MULTIPLY_ADD", rgb, 2.0 * variance, tuple(c - variance for c in brick_rgb))
+    if any(c - variance < 0.0 for c in brick_rgb):
+        varied = g.vmath("MAXIMUM", varied, 0.0)
+    if any(c + variance > 1.0 for c in brick_rgb):
+        varied = g.vmath("MINIMUM", varied, 1.0)
+    return g.mix(mask, tuple(mortar_rgb), varied)
 
 
 def build(tree, values, height_only=False, color=True):

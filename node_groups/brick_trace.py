@@ -15,13 +15,13 @@ from ..addon.core import brick as brick_core
 from ..addon.core import brick_trace as core
 from ..addon.core import pom as pom_core
 from . import pom
-from .brick import cells, cells_of_tile, mortar_shares, random_slopes
+from .brick import cells, cells_of_tile, mortar_shares, random_slopes, slope_noise
 from .graph import Graph, Technique, add_param
-from .idioms import select
+from .idioms import select, signed_bitangent
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=4, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=5, parameters=TRACED)
 
 
 def _forward(g, coordinate, nudge):
@@ -89,37 +89,45 @@ def _stage(g, state, b):
             "start_x": start_x, "start_y": 1.0 - start_x}
 
 
-def _entry_piece(g, b, whole):
+def _entry_piece(g, b, whole, low_planes):
     """The shortcut before the stages: where the ray meets the plane of the piece it enters
     (classified ahead of the entry as a stage does), kept where the ray reaches it inside that
     same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
-    elsewhere: a wall at the entry, a ray that leaves the piece first or reaches the bottom, and
-    the stages decide), the hit height, the piece's slopes, its brick id and mask (so the brick
-    is shaded without classifying the hit again) and the hit's world normal.
+    elsewhere: a ray that leaves the piece first, rises with a plane steeper than itself or
+    reaches the bottom, and the stages decide), the hit height, the piece's brick id and mask
+    (so the brick is shaded without classifying the hit again) and the hit's world normal.
 
     Lean for Cycles, where every pixel runs it: the piece is classified once, its plane is
     ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in cell
     coordinates instead of classifying the hit UV; ``whole`` (the built counts are whole
-    numbers, per axis) leaves out the tile border a fractional count cuts its last cell at."""
+    numbers, per axis) leaves out the tile border a fractional count cuts its last cell at,
+    and ``low_planes`` (Height Variance + Tilt > 1: a brick top can reach height 0) adds the test
+    of the bottom. The ray starts above every plane (the tops are at most 1), so a plane met
+    with the ray closing on it lies below the entry; a wall at the entry has its plane at the
+    entry height there (a hit of height 1 on the piece, which the stage's wall hit shades alike)."""
     entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
     ahead = g.vmath("FRACTION", g.vmath("FRACTION", entry + b["nudge"]))  # _forward, then the cells' own wrap
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
     fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"])
     in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
     mask = in_x * in_y
-    r0, tx, ty = random_slopes(g, brick_id, b["seed"])
-    # the brick top over the cell: K + lean·(fx, fy) (core.piece_plane's ramp with |t|/2 + t/2 = max(t, 0))
-    lean_u, lean_v = tx * (b["half_tilt"] / b["bx_safe"]), ty * (b["half_tilt"] / b["by_safe"])
-    base = g.math("MULTIPLY_ADD", r0, -b["hv"], 1.0) - b["half_tilt"] * (g.max(tx, 0.0) + g.max(ty, 0.0))
-    nudge_x, nudge_y, _ = g.separate(b["nudge_cells"])
-    at_x, at_y = fx - nudge_x, fy - nudge_y  # the entry point in cell units
-    brick_top = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", lean_u, at_x, base))
+    r0, a = slope_noise(g, brick_id, b["seed"])
+    # the brick top over the cell: K + lean·(fx, fy), lean = tilt·Tilt/2 per brick width with tilt
+    # = 2a - 1 (core.piece_plane's ramp: |t|/2 + t/2 = max(t, 0), and Tilt/2·max(t, 0) = max(lean, 0)·width)
+    _, a_u, a_v = g.separate(a)
+    per_u, per_v = b["half_tilt"] / b["bx_safe"], b["half_tilt"] / b["by_safe"]
+    lean_u, lean_v = g.math("MULTIPLY_ADD", a_u, per_u * 2.0, -per_u), g.math("MULTIPLY_ADD", a_v, per_v * 2.0, -per_v)
+    sign_x, sign_y, _ = g.separate(b["signs"])
+    at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the entry point in cell units (fx less the nudge)
+    at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
+    base = g.math("MULTIPLY_ADD", r0, -b["hv"], 1.0)
+    brick_top = g.math("MULTIPLY_ADD", lean_u, at_x, g.math("MULTIPLY_ADD", g.max(lean_u, 0.0), -b["bx_safe"], base))
+    brick_top = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", g.max(lean_v, 0.0), -b["by_safe"],
+                                                           brick_top))
     top = g.math("MULTIPLY_ADD", mask, brick_top - b["mortar_level"], b["mortar_level"])
     slope_u, slope_v = mask * lean_u, mask * lean_v
-    below = top - 1.0  # the plane under the entry: below < 0
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
-    fall = below / g.max(closing, pom_core.DENOM_MIN)  # the hit height less 1 (≤ 0)
-    hit = 1.0 + fall
+    fall = (top - 1.0) / closing  # the hit height less 1; kept only where closing > 0 (then fall ≤ 0)
     # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
     land_x = g.math("MULTIPLY_ADD", fall, b["rate_x"], at_x)
     land_y = g.math("MULTIPLY_ADD", fall, b["rate_y"], at_y)
@@ -133,11 +141,22 @@ def _entry_piece(g, b, whole):
         high_y = g.min(high_y, b["last_row"] - row)
     # strictly inside: a hit on the rectangle's edge is left to the stages
     inside = g.less(land_x, high_x) * g.greater(land_x, low_x) * g.less(land_y, high_y) * g.greater(land_y, low_y)
-    found = g.less(below, 0.0) * g.greater(closing, 0.0) * g.greater(hit, 0.0) * inside
+    found = g.greater(closing, 0.0) * inside
+    hit = 1.0 + fall
+    if low_planes:  # a hit at or below height 0 is the bottom's
+        found = found * g.greater(hit, 0.0)
     t, b_, n = b["t"], b["b"], b["n"]
     tilted = g.vmath("MULTIPLY_ADD", t, slope_u * (-b["depth"] * b["cx"]), n)
     normal = g.normalize(g.vmath("MULTIPLY_ADD", b_, slope_v * (-b["depth"] * b["cy"]), tilted))
     return {"hit": hit, "go": 1.0 - found, "id": brick_id, "mask": mask, "normal": normal}
+
+
+def _tangent_frame(g, uv_map):
+    """World-space T, signed B, N and the view towards the eye: ``pom._tangent_frame``'s frame
+    with the bitangent read in one node (:func:`.idioms.signed_bitangent`)."""
+    t = g.out(g.node("ShaderNodeTangent", direction_type="UV_MAP", uv_map=uv_map, label="Tangent"), "Tangent")
+    geometry = g.node("ShaderNodeNewGeometry", label="Geometry")
+    return t, signed_bitangent(g, uv_map), g.out(geometry, "Normal"), g.out(geometry, "Incoming")
 
 
 def _exact_normal(g, walked, p, depth, cx, cy, frame):
@@ -189,7 +208,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
 
     g = Graph(tree)
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
-    t, b_, n, view = pom._tangent_frame(g, uv_map)
+    t, b_, n, view = _tangent_frame(g, uv_map)
     z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
     p = g.combine(depth * g.dot(view, t) / z, depth * g.dot(view, b_) / z, 0.0)
 
@@ -204,8 +223,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     # nudge_u · Bricks X), in cell units and in UV units
     signs = g.vmath("SIGN", rates) if compat.vector_math_sign() else \
         g.combine(g.math("SIGN", rate_x), g.math("SIGN", rate_y), 0.0)  # rates.z is 0
-    nudge_cells = g.scale(signs, -core.NUDGE)
-    nudge = nudge_cells / cell_size
+    nudge = signs * (-core.NUDGE / cell_size)  # a constant vector: one node per ray
     nudge_u, nudge_v, _ = g.separate(nudge)
     speed_x = g.max(g.abs(rate_x), core.RATE_MIN)
     speed_y = g.max(g.abs(rate_y), core.RATE_MIN)
@@ -245,10 +263,11 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         done = k
         if k == 0:
             whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
-            entry_inputs = {**shared, "nudge": nudge, "nudge_cells": nudge_cells, "cell_size": cell_size,
+            low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
+            entry_inputs = {**shared, "nudge": nudge, "signs": signs, "cell_size": cell_size,
                             "t": t, "b": b_, "n": n, "depth": depth}
-            state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole},
-                           lambda sg, v: _entry_piece(sg, v, whole), entry_inputs)
+            state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes},
+                           lambda sg, v: _entry_piece(sg, v, whole, low_planes), entry_inputs)
             uv_hit = g.vmath("MULTIPLY_ADD", p, state["hit"] - ref, uv0)
             shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
                       if shadow_steps else 1.0)

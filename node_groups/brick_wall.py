@@ -268,21 +268,20 @@ def _early_out(g, trace, stops, shade, self_shadow, last):
 
 
 def _piece_color(g, name, brick_id, mask, brick_values):
-    """The brick colour (``node_groups/brick.brick_color``) of the piece ``brick_id`` with
+    """The brick colour (``node_groups/brick.piece_color``) of the piece ``brick_id`` with
     ``mask``, in a group named after ``name`` with the brick's colour values built in."""
     from ..addon.core import brick as brick_core
-    from .brick import brick_color
+    from .brick import piece_color
 
     values = {key: brick_values.get(key, brick_core.DEFAULTS[key])
               for key in ("seed", "color_variance", "brick_color", "mortar_color")}
     options = {key: list(value) if isinstance(value, (tuple, list)) else float(value) for key, value in values.items()}
 
     def body(sg, v):
-        return {"Color": brick_color(sg, v["ID"], v["Mask"], 1.0 - v["Mask"], options["seed"],
-                                     options["color_variance"], tuple(options["brick_color"])[:3],
-                                     tuple(options["mortar_color"])[:3])}
+        return {"Color": piece_color(sg, v["ID"], v["Mask"], options["seed"], options["color_variance"],
+                                     tuple(options["brick_color"])[:3], tuple(options["mortar_color"])[:3])}
 
-    return g.call(f"{name} Color", options, body, {"ID": brick_id, "Mask": mask})["Color"]
+    return g.call(f"{name} Color", {**options, "lean": True}, body, {"ID": brick_id, "Mask": mask})["Color"]
 
 
 def _variation_options(dspatch):

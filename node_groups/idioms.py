@@ -6,6 +6,7 @@ select between two values, and sums over a list of sockets. Each returns :class:
 from functools import reduce
 
 NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
+BITANGENT_COLOR = (0.5, 1.0, 0.5, 1.0)  # tangent space (0, 1, 0): the signed bitangent itself
 
 
 def bitangent_sign(g, n_cross_t, uv_map):
@@ -19,6 +20,17 @@ def bitangent_sign(g, n_cross_t, uv_map):
     probe = g.node("ShaderNodeNormalMap", {"Color": NORMAL_MAP_PROBE}, space="TANGENT", uv_map=uv_map,
                    label="Bitangent sign")
     return g.math("MULTIPLY_ADD", g.greater(g.dot(g.out(probe, "Normal"), n_cross_t), 0.0), 2.0, -1.0)
+
+
+def signed_bitangent(g, uv_map):
+    """The world-space unit bitangent ``sign · N × T`` of ``uv_map`` in one node: a Normal Map
+    node fed the tangent-space vector (0, 1, 0), which it turns into its own normalised signed
+    bitangent (Cycles and EEVEE; N and T are the interpolated normal and tangent, so with an
+    orthogonal frame it is :func:`bitangent_sign` times ``N × T`` up to rounding). ``""`` is the
+    active render UV map."""
+    node = g.node("ShaderNodeNormalMap", {"Color": BITANGENT_COLOR}, space="TANGENT", uv_map=uv_map,
+                  label="Bitangent")
+    return g.out(node, "Normal")
 
 
 def select(g, flag, when_one, when_zero, not_flag=None):
