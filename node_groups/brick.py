@@ -42,9 +42,10 @@ def cells(g, u, v, cx, cy):
     return cells_of_tile(g, x * cx, y * cy, cx)[:3]
 
 
-def cells_of_tile(g, big_x, big_y, cx):
+def cells_of_tile(g, big_x, big_y, cx, cycles_only=False):
     """:func:`cells` from the tile position in cell units (``big_x``, ``big_y``: x·Bricks X,
-    y·Bricks Y): (fx, fy, brick id, row, row parity, column before the wrap)."""
+    y·Bricks Y): (fx, fy, brick id, row, row parity, column before the wrap). ``cycles_only``
+    wraps the column in one node (Modulo: fmod in Cycles, exact; a GPU's may divide inexactly)."""
     # whole numbers throughout (row ≥ 0), so the fused forms equal core.brick's steps exactly
     row = g.floor(big_y)
     fy = big_y - row
@@ -53,7 +54,10 @@ def cells_of_tile(g, big_x, big_y, cx):
     column = g.floor(shifted)
     fx = shifted - column
     n = g.math("CEIL", cx)
-    col = g.math("MULTIPLY_ADD", g.greater(column, n - 0.5), -n, column)
+    if cycles_only:  # 0 ≤ column ≤ n: the half brick past the row's end is column 0
+        col = g.math("MODULO", column, n)
+    else:
+        col = g.math("MULTIPLY_ADD", g.greater(column, n - 0.5), -n, column)
     return fx, fy, g.math("MULTIPLY_ADD", row, n, col), row, parity, column
 
 

@@ -106,9 +106,10 @@ def _entry_piece(g, b, whole, low_planes):
     with the ray closing on it lies below the entry; a wall at the entry has its plane at the
     entry height there (a hit of height 1 on the piece, which the stage's wall hit shades alike)."""
     entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
-    ahead = g.vmath("FRACTION", g.vmath("FRACTION", entry + b["nudge"]))  # _forward, then the cells' own wrap
+    # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
+    ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
-    fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"])
+    fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"], cycles_only=True)
     in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
     mask = in_x * in_y
     r0, a = slope_noise(g, brick_id, b["seed"])
@@ -120,14 +121,15 @@ def _entry_piece(g, b, whole, low_planes):
     sign_x, sign_y, _ = g.separate(b["signs"])
     at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the entry point in cell units (fx less the nudge)
     at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
-    base = g.math("MULTIPLY_ADD", r0, -b["hv"], 1.0)
-    brick_top = g.math("MULTIPLY_ADD", lean_u, at_x, g.math("MULTIPLY_ADD", g.max(lean_u, 0.0), -b["bx_safe"], base))
-    brick_top = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", g.max(lean_v, 0.0), -b["by_safe"],
-                                                           brick_top))
-    top = g.math("MULTIPLY_ADD", mask, brick_top - b["mortar_level"], b["mortar_level"])
+    # the plane's height less the entry height 1 (the mortar's: −Mortar Depth)
+    brick_below = g.math("MULTIPLY_ADD", lean_u, at_x, g.math("MULTIPLY_ADD", g.max(lean_u, 0.0), -b["bx_safe"],
+                                                              r0 * -b["hv"]))
+    brick_below = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", g.max(lean_v, 0.0), -b["by_safe"],
+                                                              brick_below))
+    below = g.math("MULTIPLY_ADD", mask, brick_below + b["mortar_depth"], -b["mortar_depth"])
     slope_u, slope_v = mask * lean_u, mask * lean_v
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
-    fall = (top - 1.0) / closing  # the hit height less 1; kept only where closing > 0 (then fall ≤ 0)
+    fall = below / closing  # the hit height less 1; kept only where closing > 0 (then fall ≤ 0)
     # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
     land_x = g.math("MULTIPLY_ADD", fall, b["rate_x"], at_x)
     land_y = g.math("MULTIPLY_ADD", fall, b["rate_y"], at_y)
@@ -210,7 +212,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
     t, b_, n, view = _tangent_frame(g, uv_map)
     z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
-    p = g.combine(depth * g.dot(view, t) / z, depth * g.dot(view, b_) / z, 0.0)
+    per_z = depth / z
+    p = g.combine(g.dot(view, t) * per_z, g.dot(view, b_) * per_z, 0.0)
 
     # per ray: the cell rates and the directions the walk needs (core.walk's preamble)
     cx, cy = g.input("Bricks X"), g.input("Bricks Y")
@@ -223,7 +226,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     # nudge_u · Bricks X), in cell units and in UV units
     signs = g.vmath("SIGN", rates) if compat.vector_math_sign() else \
         g.combine(g.math("SIGN", rate_x), g.math("SIGN", rate_y), 0.0)  # rates.z is 0
-    nudge = signs * (-core.NUDGE / cell_size)  # a constant vector: one node per ray
+    nudge_step = -core.NUDGE / cell_size  # a constant vector
+    nudge = signs * nudge_step
     nudge_u, nudge_v, _ = g.separate(nudge)
     speed_x = g.max(g.abs(rate_x), core.RATE_MIN)
     speed_y = g.max(g.abs(rate_y), core.RATE_MIN)
@@ -264,7 +268,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         if k == 0:
             whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
             low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
-            entry_inputs = {**shared, "nudge": nudge, "signs": signs, "cell_size": cell_size,
+            entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
+                            "mortar_depth": g.input("Mortar Depth"),
                             "t": t, "b": b_, "n": n, "depth": depth}
             state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes},
                            lambda sg, v: _entry_piece(sg, v, whole, low_planes), entry_inputs)
