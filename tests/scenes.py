@@ -37,6 +37,17 @@ def sunlit_wall(view_deg, azimuth_deg=30.0):
     return plane
 
 
+def mirror_u(obj):
+    """Mirror the "UVMap" of ``obj`` in u (u → 1 − u): a mirrored UV island, bitangent sign −1."""
+    import numpy as np
+
+    layer = obj.data.uv_layers["UVMap"]
+    uv = np.zeros(len(layer.data) * 2, np.float32)
+    layer.data.foreach_get("uv", uv)
+    uv[0::2] = 1.0 - uv[0::2]
+    layer.data.foreach_set("uv", uv)
+
+
 def material_outputs(material):
     """{target: Material Output node} of ``material``: "ALL", or "CYCLES" and "EEVEE"."""
     return {n.target: n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}

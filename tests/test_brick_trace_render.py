@@ -13,7 +13,7 @@ from bumpkit.addon.core import brick_trace
 from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
-from scenes import early_out_self_shadow, material_outputs, sunlit_wall
+from scenes import early_out_self_shadow, material_outputs, mirror_u, sunlit_wall
 
 VALUES = dict(bricks_x=4, bricks_y=8, mortar=0.125, bevel=0.0, tilt=0.3, height_variance=0.2, seed=4)
 DEPTH = 0.05
@@ -59,6 +59,28 @@ def test_exact_nodes_match_the_numpy_reference(view_deg):
     assert (normal[:, 2] == 0).any()  # side walls among the hits
 
 
+def test_exact_tracer_reads_the_tangent_frame_of_a_mirrored_uv_island():
+    """On a plane whose UVs are mirrored in u the tangent runs along −x and the bitangent's
+    sign is −1: the traced UVs and normals are numpy's with the tangent-space view mirrored in
+    x, the normals turned back into the world by the mirrored frame."""
+    import bpy
+
+    _scene(60.0, cell_steps=12)
+    mirror_u(next(o for o in bpy.data.objects if o.type == "MESH"))
+    result = render.render(aovs={"uv": "COLOR", "traced_uv": "COLOR", "traced_height": "VALUE", "normal": "COLOR"},
+                           resolution=(48, 48))
+    covered = result.alpha > 0.5
+    uv0 = result.aovs["uv"][..., :2][covered]
+    rendered_uv = result.aovs["traced_uv"][..., :2][covered]
+    mirrored = bench.view_vector(60.0) * np.array([-1.0, 1.0, 1.0])
+    view = _fitted_view(uv0, rendered_uv, result.aovs["traced_height"][covered], 60.0, mirrored)
+    traced, normal = brick_trace.trace_bricks(uv0, view, depth=DEPTH, cell_steps=12, normals=True, **VALUES)
+    differ = np.abs(rendered_uv - traced.uv).max(-1) > 1e-6
+    assert differ.mean() <= 0.001, differ.sum()
+    world = normal * np.array([-1.0, 1.0, 1.0], np.float32)  # T = −x, B = +y, N = +z
+    assert np.abs(result.aovs["normal"][..., :3][covered][~differ] - world[~differ]).max() < 5e-5
+
+
 def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     def nodes(material):
         return sum(count_nodes(material.node_tree, recursive=True).values())
@@ -85,9 +107,10 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     assert "Bad" not in __import__("bpy").data.materials
 
 
-def _fitted_view(uv0, rendered_uv, rendered_h, view_deg):
-    """The tangent-space view the renderer used, fitted from traced_uv = uv0 + (h - 1)·p."""
-    nominal = bench.view_vector(view_deg)
+def _fitted_view(uv0, rendered_uv, rendered_h, view_deg, nominal=None):
+    """The tangent-space view the renderer used, fitted from traced_uv = uv0 + (h - 1)·p, near
+    ``nominal`` (default: the view of ``view_deg`` on the plain plane)."""
+    nominal = bench.view_vector(view_deg) if nominal is None else nominal
     down = (rendered_h < 0.99).astype(np.float64)
     assert down.sum() > 100
     drop = (rendered_h.astype(np.float64) - 1.0) * down

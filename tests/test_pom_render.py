@@ -22,7 +22,7 @@ from bumpkit.addon.core import normals as core_normals
 from bumpkit.addon.core import pom as core
 from bumpkit.node_groups import pom as builder
 from bumpkit.addon import osl_support
-from scenes import plane_grid
+from scenes import mirror_u, plane_grid
 
 VIEWS = (0.0, 45.0, 70.0, 85.0)
 TILE = 32            # pixels per plane
@@ -45,14 +45,6 @@ CASES = {
                                        sockets={"Min Steps": 6, "Depth": 0.08}, mirror=True),
 }
 OSL_REFINEMENT = {"none": 0, "pom": 1, "binary": 2, "secant": 3}
-
-
-def _mirror_u(obj):
-    layer = obj.data.uv_layers["UVMap"]
-    uv = np.zeros(len(layer.data) * 2, np.float32)
-    layer.data.foreach_get("uv", uv)
-    uv[0::2] = 1.0 - uv[0::2]
-    layer.data.foreach_set("uv", uv)
 
 
 def _split(tree, socket, name):
@@ -90,7 +82,7 @@ def build_scene(*, osl=False):
             plane.rotation_euler = (math.radians(view), 0.0, 0.0)
             plane.scale = (1.0, 1.0 / math.cos(math.radians(view)), 1.0)
             if case.get("mirror"):
-                _mirror_u(plane)
+                mirror_u(plane)
             plane.data.materials.append(material)
             planes.append((index, case, plane, view))
         opts = case["build"]
