@@ -239,6 +239,29 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
     assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
 
 
+def test_cycles_entry_shortcut_keeps_the_first_stage_hit_and_leaves_the_bottom_to_the_stages():
+    """Where "Go 0" is 0 the shortcut's hit "UV 0" is the one chain's traced UV, up to float
+    rounding, with brick tops that reach below height 0 (Height Variance + Tilt > 1): there the
+    first stage hits the bottom, and the shortcut leaves those rays to the stages."""
+    low = dict(bricks_x=4, bricks_y=8, mortar=0.125, tilt=1.0, height_variance=1.0, seed=4)
+    plane = sunlit_wall(60.0)
+    if early_out_self_shadow(lambda: brick_wall_material("Low", obj=plane, depth=DEPTH, tracing="exact",
+                                                         cell_steps=12, **low), "exact brick", 12, 0) is None:
+        return  # no early-out tree on this Blender (checked)
+    material = brick_wall_material("Low", obj=plane, depth=DEPTH, tracing="exact", cell_steps=12, **low)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
+    for output, aov in (("Go 0", "go"), ("UV 0", "entry_uv"), ("UV", "chain_uv"), ("Height", "chain_height")):
+        render.aov_output(material.node_tree, tracer.outputs[output], aov)
+    result = render.render(resolution=(48, 48), aovs={"go": "VALUE", "entry_uv": "COLOR", "chain_uv": "COLOR",
+                                                     "chain_height": "VALUE"})
+    covered = result.alpha > 0.5
+    kept = covered & (result.aovs["go"] < 0.5)
+    assert 0.2 < kept.sum() / covered.sum() < 1.0
+    assert (result.aovs["chain_height"][covered & ~kept] == 0.0).any()  # bottom hits, left to the stages
+    error = np.abs(result.aovs["entry_uv"][..., :2] - result.aovs["chain_uv"][..., :2]).max(-1)[kept]
+    assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
+
+
 @pytest.mark.parametrize("azimuth_deg", [30.0, 210.0])
 def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_border(azimuth_deg):
     """Stop 0 keeps the hit on the entry piece's plane where it lies inside the piece's rectangle
