@@ -231,6 +231,11 @@ class Graph:
         step = self._step_group(name, options, body, state, shared)
         if name in self.zone_loops:
             return self._repeat_zone(times, step, state, shared)
+        return self._repeated_groups(times, step, state, shared)
+
+    def _repeated_groups(self, times, step, state, shared):
+        """``times`` steps of the group ``step`` as Group nodes in a row, one per power of two of
+        ``times`` (largest first), each using the group of that many steps."""
         result = state
         for count in sorted(_powers_of_two(times), reverse=True):
             carried = {key: result[key] for key in state}
@@ -276,6 +281,38 @@ class Graph:
             self._connect(S(self, node.outputs[item.name]), zone_out.inputs[item.name])
         self._place(zone_out, [S(self, node.outputs[0])])
         return {item.name: S(self, zone_out.outputs[item.name]) for item in outputs}
+
+    def _unroll_zone(self, node):
+        """Replace the Repeat Zone around ``node`` (the Group node of a step group that
+        :meth:`_repeat_zone` built, in a loaded tree) by :meth:`_repeated_groups` of as many steps,
+        fed and read as the zone was. The zone's items are the step group's outputs, in order."""
+        step, times = node.node_tree, node[ZONE_ITERATIONS]
+        _read_saved_as_dots(step)  # the step's signature names its repeats' groups: this Blender's one first
+        zone_in = next(link.from_node for socket in node.inputs for link in socket.links
+                       if link.from_node.bl_idname == "GeometryNodeRepeatInput")
+        zone_out = next(link.to_node for socket in node.outputs for link in socket.links
+                        if link.to_node.bl_idname == "GeometryNodeRepeatOutput")
+        items = [socket.name for socket in node.outputs]
+        state = {name: self._fed(zone_in.inputs[1 + i]) for i, name in enumerate(items) if name in node.inputs}
+        shared = {socket.name: self._fed(socket) for socket in node.inputs if socket.name not in state}
+        loaded = {n.as_pointer() for n in self.tree.nodes}
+        result = self._repeated_groups(times, step, state, shared)
+        for i, name in enumerate(items):
+            for link in list(zone_out.outputs[i].links):
+                self.tree.links.new(result[name].socket, link.to_socket)
+        x, y = zone_in.location
+        chain = [n for n in self.tree.nodes if n.as_pointer() not in loaded]
+        for i, chained in enumerate(chain):
+            chained.location = (x + i * self.COLUMN, y)
+        for removed in (zone_in, node, zone_out):
+            self.tree.nodes.remove(removed)
+
+    def _fed(self, socket):
+        """What feeds the input ``socket``: the output linked to it as S, else its value."""
+        if socket.is_linked:
+            return S(self, socket.links[0].from_socket)
+        value = socket.default_value
+        return tuple(value) if hasattr(value, "__len__") else value
 
     def _outputs(self, node):
         return {socket.name: S(self, socket) for socket in node.outputs}
@@ -475,18 +512,53 @@ def read_saved_components_as_dots():
     """
     if not compat.separate_xyz_holds_unread_outputs():
         return []
+    return [tree for tree in _saved_groups() if _read_saved_as_dots(tree)]
+
+
+def _read_saved_as_dots(tree):
+    """:func:`read_saved_components_as_dots` for the loaded group ``tree``: whether it changed."""
+    options = json.loads(tree["bumpkit_options"])
+    if not compat.separate_xyz_holds_unread_outputs() or options.get(DOT_COMPONENTS[0]) == DOT_COMPONENTS[1]:
+        return False
+    _read_components_as_dots(tree, _Layout(deferred=False))  # a loaded tree: each write at once
+    tree["bumpkit_options"] = _signature(options)
+    return True
+
+
+# The option of a group whose repeats are Repeat Zones (pom.ensure's repeat_zone, Blender 5.0+).
+REPEAT_ZONE_OPTION = "repeat_zone"
+
+
+def unroll_saved_repeat_zones():
+    """Replace each Repeat Zone of the local Bumpkit groups of the open file (saved by Blender
+    5.0+) by the Group nodes :meth:`Graph.repeat` builds where shader trees have no zones, in
+    place, and drop the zone from the group's options: 4.5 opens such a file but renders its zones
+    wrong, without a word. The result is the tree :func:`ensure_group` builds here for the same
+    options but for the dot products (:func:`read_saved_components_as_dots`, after this).
+    Before 5.0 only (:func:`compat.shader_repeat_zones`); returns the groups changed.
+    """
+    if compat.shader_repeat_zones():
+        return []
     changed = []
-    for tree in bpy.data.node_groups:
-        saved = tree.get("bumpkit_options")
-        if tree.bl_idname != "ShaderNodeTree" or tree.library is not None or not isinstance(saved, str):
+    for tree in _saved_groups():
+        steps = [node for node in tree.nodes if node.bl_idname == "ShaderNodeGroup" and
+                 node.get(ZONE_ITERATIONS) is not None]
+        if not steps:
             continue
-        options = json.loads(saved)
-        if options.get(DOT_COMPONENTS[0]) == DOT_COMPONENTS[1]:
-            continue
-        _read_components_as_dots(tree, _Layout(deferred=False))  # a loaded tree: each write at once
-        tree["bumpkit_options"] = _signature(options)
+        graph = Graph(tree)
+        for node in steps:
+            graph._unroll_zone(node)
+        options = json.loads(tree["bumpkit_options"])
+        options.pop(REPEAT_ZONE_OPTION, None)
+        tree["bumpkit_options"] = json.dumps(options, sort_keys=True)
         changed.append(tree)
     return changed
+
+
+def _saved_groups():
+    """The local Bumpkit groups of the open file (a list: loading may add groups)."""
+    return [tree for tree in bpy.data.node_groups if tree.bl_idname == "ShaderNodeTree" and tree.library is None
+            and isinstance(tree.get("bumpkit_options"), str)]
 
 
 _UNIT_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

@@ -43,7 +43,7 @@ search refine its hit before the refinement stages, which are built after the la
 import json
 
 from ..addon.core import pom as core
-from .graph import Graph, Technique, add_param, add_socket, ensure_group
+from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param, add_socket, ensure_group
 from .idioms import bitangent_sign, select
 
 GROUP_NAME = "Bumpkit POM"
@@ -737,7 +737,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    lod=lod if lod.startswith("footprint") else lod == "depth",
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
-                   **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}),
+                   **({"stops": list(stops)} if stops else {}), **({REPEAT_ZONE_OPTION: True} if repeat_zone else {}),
                    **({"cone_skip": cone_skip.name} if cone_skip else {}))
 
     def build_tracer(tree):
