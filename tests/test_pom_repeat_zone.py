@@ -1,7 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The linear search as a Repeat Zone (``pom.ensure(repeat_zone=True)``, Blender 5.0+): the image
 of the unrolled stages in either engine (those are golden-tested against numpy and OSL in
-test_pom_render.py), and refused where shader trees have no zones."""
+test_pom_render.py), refused where shader trees have no zones, and unrolled when a file with
+zones is opened there."""
+
+import json
 
 import bpy
 import numpy as np
@@ -11,6 +14,7 @@ from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.node_groups import pom
 from bumpkit.addon.bench.build import node_figures
+from bumpkit.node_groups.graph import REPEAT_ZONE_OPTION, count_nodes
 
 needs_zones = pytest.mark.skipif(not compat.shader_repeat_zones(), reason="shader Repeat Zones need Blender 5.0")
 
@@ -119,3 +123,59 @@ def test_sidebar_parallax_zones_its_linear_search_where_blender_has_zones(addon)
     group = bpy.data.node_groups[f"Bumpkit POM ({material.name})"]
     starts = [n for n in group.nodes if n.bl_idname == "GeometryNodeRepeatInput"]
     assert sum(n.inputs["Iterations"].default_value for n in starts) == (24 if compat.shader_repeat_zones() else 0)
+
+
+def _parallax(plane):
+    """The sidebar's Parallax material at its defaults on ``plane``; its tracer."""
+    from bumpkit.addon import generators as gen
+
+    material, problems = gen.apply([plane], "parallax", {}, backend="NODES")
+    assert problems == []
+    return bpy.data.node_groups[f"Bumpkit POM ({material.name})"]
+
+
+def _parallax_scene():
+    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
+    render.sun((0.3, -0.4, -1.0), strength=3.0)
+    return _parallax(render.uv_plane(size=2.0, name="Plane"))
+
+
+def _zone_nodes():
+    return [n for g in bpy.data.node_groups for n in g.nodes if n.bl_idname.startswith("GeometryNodeRepeat")]
+
+
+@needs_zones
+@pytest.mark.parametrize("dots", [False, True], ids=["separate xyz", "dot products"])
+def test_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none(addon, tmp_path, monkeypatch, dots):
+    """A Parallax material saved with zones, opened where shader trees have none (4.5 opens such a
+    file and renders another image, without a word; there Cycles also needs the dot products): the
+    load unrolls each zone into the groups built there, so the image is the unrolled build's bit
+    for bit and the next build reuses every group as loaded."""
+    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: False)  # as Blender before 5.0 builds
+    monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: dots)
+    unrolled_counts = count_nodes(_parallax_scene())
+    unrolled_image = render.render(resolution=(16, 16), samples=1).combined
+    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: True)  # as this Blender builds
+    monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: False)
+    render.reset()
+    _parallax_scene()
+    assert _zone_nodes()
+    path = tmp_path / "zones.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+
+    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: False)  # as Blender before 5.0 loads
+    monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: dots)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    assert not _zone_nodes()
+    (tracer,) = [g for g in bpy.data.node_groups if g.name.startswith("Bumpkit POM (")]
+    assert count_nodes(tracer) == unrolled_counts
+    assert REPEAT_ZONE_OPTION not in json.loads(tracer["bumpkit_options"])
+    repeats = [json.loads(g["bumpkit_options"]) for g in bpy.data.node_groups if g.name.startswith(pom.STAGE_GROUP_NAME)]
+    repeats = [options for options in repeats if "step" in options]  # the groups of 2, 4 … stages
+    assert repeats and all(r["step_options"] == bpy.data.node_groups[r["step"]]["bumpkit_options"] for r in repeats)
+    pointers = {g.name: g.as_pointer() for g in bpy.data.node_groups}
+    assert _parallax(bpy.data.objects["Plane"]) == tracer  # the same options: every group reused as loaded
+    assert {g.name: g.as_pointer() for g in bpy.data.node_groups} == pointers
+    image = render.render(resolution=(16, 16), samples=1).combined
+    assert image[..., :3].max() > 0.5
+    assert np.array_equal(image, unrolled_image)
