@@ -170,8 +170,8 @@ def test_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none
     (tracer,) = [g for g in bpy.data.node_groups if g.name.startswith("Bumpkit POM (")]
     assert count_nodes(tracer) == unrolled_counts
     assert REPEAT_ZONE_OPTION not in json.loads(tracer["bumpkit_options"])
-    repeats = [json.loads(g["bumpkit_options"]) for g in bpy.data.node_groups if g.name.startswith(pom.STAGE_GROUP_NAME)]
-    repeats = [options for options in repeats if "step" in options]  # the groups of 2, 4 … stages
+    stages = [json.loads(g["bumpkit_options"]) for g in bpy.data.node_groups if g.name.startswith(pom.STAGE_GROUP_NAME)]
+    repeats = [options for options in stages if "step" in options]  # the groups of 2, 4 … stages
     assert repeats and all(r["step_options"] == bpy.data.node_groups[r["step"]]["bumpkit_options"] for r in repeats)
     pointers = {g.name: g.as_pointer() for g in bpy.data.node_groups}
     assert _parallax(bpy.data.objects["Plane"]) == tracer  # the same options: every group reused as loaded
