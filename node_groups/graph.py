@@ -287,11 +287,13 @@ class Graph:
         :meth:`_repeat_zone` built, in a loaded tree) by :meth:`_repeated_groups` of as many steps,
         fed and read as the zone was. The zone's items are the step group's outputs, in order."""
         step, times = node.node_tree, node[ZONE_ITERATIONS]
-        _read_saved_as_dots(step)  # the step's signature names its repeats' groups: this Blender's one first
-        zone_in = next(link.from_node for socket in node.inputs for link in socket.links
-                       if link.from_node.bl_idname == "GeometryNodeRepeatInput")
-        zone_out = next(link.to_node for socket in node.outputs for link in socket.links
-                        if link.to_node.bl_idname == "GeometryNodeRepeatOutput")
+        zone_in = next((link.from_node for socket in node.inputs for link in socket.links
+                        if link.from_node.bl_idname == "GeometryNodeRepeatInput"), None)
+        zone_out = next((link.to_node for socket in node.outputs for link in socket.links
+                         if link.to_node.bl_idname == "GeometryNodeRepeatOutput"), None)
+        if step is None or zone_in is None or zone_out is None:
+            return  # not a zone as built (edited by hand): left as it is
+        _read_saved_as_dots(step)  # the groups of its repeats hold its signature: this Blender's first
         items = [socket.name for socket in node.outputs]
         state = {name: self._fed(zone_in.inputs[1 + i]) for i, name in enumerate(items) if name in node.inputs}
         shared = {socket.name: self._fed(socket) for socket in node.inputs if socket.name not in state}
