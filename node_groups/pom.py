@@ -283,12 +283,16 @@ def _sampler(g, source, clamp_uv, outputs=("Height",)):
 
     def sample(uv):
         if clamp_uv:
-            uv = g.vmath("MAXIMUM", g.vmath("MINIMUM", uv, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+            uv = _clamp_to_tile(g, uv)
         node = g.node("ShaderNodeGroup", [uv], node_tree=source, label="Height")
         values = tuple(g.out(node, name) for name in outputs)
         return values if len(outputs) > 1 else values[0]
 
     return sample
+
+
+def _clamp_to_tile(g, uv):
+    return g.vmath("MAXIMUM", g.vmath("MINIMUM", uv, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
 
 
 def _ray(g, p, ref, uv0):
@@ -307,7 +311,8 @@ class _Reads:
         self.sample, self.at = _sampler(g, source, clamp_uv), _ray(g, p, ref, uv0)
         self.sample_with_cone = _sampler(g, source, clamp_uv, ("Height", "Cone"))
         self.step_keep = None  # footprint LOD: 1 - fade scales the step count (build)
-        self.cone_skip = None  # the cone ratios' source: the linear search starts below the first cone step (build)
+        self.cone_skip = None  # the cone ratios' source: the linear search starts below the cone steps (build)
+        self.cone_skip_steps = 1
 
     def in_step(self, sg, shared, outputs=("Height",)):
         return _sampler(sg, self.source, self.clamp_uv, outputs), _ray(sg, shared["p"], shared["ref"], shared["uv0"])
@@ -436,12 +441,21 @@ def _linear_search(g, reads, e, max_steps, spare_stages, stops=()):
     minus_delta = -delta if spare_stages == "freeze" else None
 
     h = g.value(1.0, label="h = 1")
-    top = reads.at(h)
-    f = h - reads.sample(top)
-    if reads.cone_skip:  # start below the first cone step, on the search's grid (core docstring)
-        cone = _sampler(g, reads.cone_skip, reads.clamp_uv)(top)
-        skipped = g.max(g.floor(cone * f / (cone + g.length(reads.ray["p"])) / delta), 0.0)
-        h = g.math("MULTIPLY_ADD", skipped, minus_delta, 1.0)
+    if not reads.cone_skip:
+        f = h - reads.sample(reads.at(h))
+    else:  # start below the cone steps from the top, on the search's grid (core docstring)
+        height_at, cone_at = (_sampler(g, source, False) for source in (reads.source, reads.cone_skip))
+        s, start, drops = g.length(reads.ray["p"]), h, None
+        for step in range(reads.cone_skip_steps):
+            if step:  # the next step starts where the last one ends
+                start = 1.0 - drops
+            point = reads.at(start)
+            point = _clamp_to_tile(g, point) if reads.clamp_uv else point  # one clamp for both reads
+            f_start, cone = start - height_at(point), cone_at(point)
+            f = f_start if step == 0 else f  # the stages go on from f at h = 1 (> 0 whenever they skip)
+            drop = g.max(cone * f_start / (cone + s), 0.0)
+            drops = drop if drops is None else drops + drop
+        h = g.math("MULTIPLY_ADD", g.floor(drops / delta), minus_delta, 1.0)
     w = delta
 
     def stage(sg, state, shared):  # one stage per step; frozen (or halving, core docstring) once f ≤ 0
@@ -614,7 +628,7 @@ def _stop_outputs(k, shadow_steps, normal_scheme):
 def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth_units="UV",
           clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None, uv_map="UVMap",
           interpolation="Linear", spare_stages="freeze", search="linear", stops=(), repeat_zone=False,
-          cone_skip=None):
+          cone_skip=None, cone_skip_steps=1):
     """Fill ``tree`` with the tracer for these options (see the module docstring).
 
     ``repeat_zone`` (Blender 5.0+, the linear search): the linear search's stages (each run of
@@ -633,7 +647,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
-    _check_cone_skip(cone_skip, search, spare_stages)
+    cone_skip_steps = _check_cone_skip(cone_skip, search, spare_stages, cone_skip_steps)
     stops = check_stops(stops, max_steps, spare_stages)
     repeat_zone = check_repeat_zone(repeat_zone, search)
     lod = core.check_lod(lod)
@@ -661,6 +675,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
         p = g.scale(p, keep)
     reads = _Reads(g, source, clamp_uv, p, ref, uv0)
     reads.cone_skip = _height_source(cone_skip, interpolation, clamp_uv) if cone_skip else None
+    reads.cone_skip_steps = cone_skip_steps
     if lod.startswith("footprint"):
         reads.step_keep = keep
 
@@ -715,7 +730,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_steps=4,
            depth_units="UV", clamp_uv=False, shadow_steps=0, lod=False, normal_scheme=None,
            uv_map="UVMap", interpolation="Linear", spare_stages="freeze", search="linear", stops=(),
-           repeat_zone=False, cone_skip=None):
+           repeat_zone=False, cone_skip=None, cone_skip_steps=1):
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
     "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops``,
@@ -725,7 +740,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     lod = core.check_lod(lod)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
-    _check_cone_skip(cone_skip, search, spare_stages)
+    cone_skip_steps = _check_cone_skip(cone_skip, search, spare_stages, cone_skip_steps)
     stops = check_stops(stops, max_steps, spare_stages)
     repeat_zone = check_repeat_zone(repeat_zone, search)
     if search == "cone" and getattr(height, "bl_idname", None) == "ShaderNodeTree":
@@ -738,14 +753,15 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
                    normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
                    spare_stages=spare_stages, **({"search": search} if search != "linear" else {}),
                    **({"stops": list(stops)} if stops else {}), **({"repeat_zone": True} if repeat_zone else {}),
-                   **({"cone_skip": cone_skip.name} if cone_skip else {}))
+                   **({"cone_skip": cone_skip.name} if cone_skip else {}),
+                   **({"cone_skip_steps": cone_skip_steps} if cone_skip and cone_skip_steps != 1 else {}))
 
     def build_tracer(tree):
         build(tree, height, max_steps=max_steps, refinement=refinement, refine_steps=refine_steps,
               depth_units=depth_units, clamp_uv=clamp_uv, shadow_steps=shadow_steps, lod=lod,
               normal_scheme=normal_scheme, uv_map=uv_map, interpolation=interpolation,
               spare_stages=spare_stages, search=search, stops=stops, repeat_zone=repeat_zone,
-              cone_skip=cone_skip)
+              cone_skip=cone_skip, cone_skip_steps=cone_skip_steps)
 
     return TECHNIQUE.ensure(options, build_tracer, name)
 
@@ -841,15 +857,18 @@ def _check_search(search, spare_stages):
         raise ValueError(f"spare_stages={spare_stages!r} with search='cone': allowed is 'freeze'")
 
 
-def _check_cone_skip(cone_skip, search, spare_stages):
+def _check_cone_skip(cone_skip, search, spare_stages, steps):
+    """``steps`` as the count of cone steps, once ``cone_skip`` and the search allow it."""
+    steps = core.check_cone_skip_steps(steps)
     if cone_skip is None:
-        return
+        return steps
     if type(cone_skip).__name__ != "Image":
         raise ValueError(f"cone_skip={getattr(cone_skip, 'name', cone_skip)!r}: allowed are None and an image "
                          "of the height's cone ratios in red (core.cone.cone_ratios)")
     if search != "linear" or spare_stages != "freeze":
         raise ValueError(f"cone_skip={cone_skip.name!r} with search={search!r}, spare_stages={spare_stages!r}: "
                          "allowed only with search 'linear' and spare_stages 'freeze'")
+    return steps
 
 
 def node(tree, group, *, uv_map="UVMap"):

@@ -27,9 +27,10 @@ def _one_channel_image(tmp_path, name, values):
     return image
 
 
-def _trace(packed, uv, view, cone_skip):
+def _trace(packed, uv, view, cone_skip, steps=1):
     sample_height, sample_cone = _samplers(packed)
-    return core.trace(sample_height, uv, view, sample_cone=sample_cone, cone_skip=cone_skip, **OPTIONS)
+    return core.trace(sample_height, uv, view, sample_cone=sample_cone, cone_skip=cone_skip, cone_skip_steps=steps,
+                      **OPTIONS)
 
 
 def test_the_skip_keeps_the_trace_and_hits_stages_sooner():
@@ -43,6 +44,10 @@ def test_the_skip_keeps_the_trace_and_hits_stages_sooner():
     assert np.abs(skipped.uv - plain.uv).max() < 1e-5  # the same bracket: roundings apart
     assert (skipped.searched <= plain.searched).all()
     assert plain.searched.mean() - skipped.searched.mean() > 1.0, (plain.searched.mean(), skipped.searched.mean())
+    twice = _trace(packed, uv, view, True, steps=2)  # the second cone step, from where the first ends
+    assert np.abs(twice.uv - plain.uv).max() < 1e-5
+    assert (twice.searched <= skipped.searched).all()
+    assert skipped.searched.mean() - twice.searched.mean() > 0.5, (skipped.searched.mean(), twice.searched.mean())
 
 
 def _tree_material(name, group, sockets):
@@ -65,12 +70,14 @@ def _tree_material(name, group, sockets):
     return material, tree, node
 
 
-def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
+@pytest.mark.parametrize("steps", [1, 2])
+def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path, steps):
     packed = cone_field()
     sockets = {"Min Steps": OPTIONS["min_steps"], "Depth": OPTIONS["depth"]}
-    group = builder.ensure(_one_channel_image(tmp_path, "heights", packed[..., 0]), name="POM cone skip",
+    group = builder.ensure(_one_channel_image(tmp_path, "heights", packed[..., 0]), name=f"POM cone skip {steps}",
                            max_steps=OPTIONS["max_steps"], refinement="secant", refine_steps=OPTIONS["refine_steps"],
-                           cone_skip=_one_channel_image(tmp_path, "cones", packed[..., 1]), stops=STOPS)
+                           cone_skip=_one_channel_image(tmp_path, "cones", packed[..., 1]), cone_skip_steps=steps,
+                           stops=STOPS)
     material, tree, node = _tree_material("cone skip", group, sockets)
     plane = _plane("cone skip", 0.0, material=material)
     resolution = (64, 64)
@@ -80,9 +87,10 @@ def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
     _frame_aovs(tree)
     frame = render.render(aovs=AOVS, resolution=resolution)
     mask, uv0, view = _rays_for(plane, camera, frame, resolution)
-    expected = _trace(packed, uv0, view, True)
-    assert (expected.searched < _trace(packed, uv0, view, False).searched).mean() > 0.5  # the skip skips here
-    ties = _near_ties(lambda u, v: _trace(packed, u, v, True), uv0, view)
+    expected = _trace(packed, uv0, view, True, steps)
+    fewer = _trace(packed, uv0, view, bool(steps - 1), max(steps - 1, 1))  # no skip, or one cone step less
+    assert (expected.searched < fewer.searched).mean() > (0.5 if steps == 1 else 0.2)  # the step skips here
+    ties = _near_ties(lambda u, v: _trace(packed, u, v, True, steps), uv0, view)
     _assert_uv_close("cone skip", frame.aovs["uv"][mask][:, :2], expected.uv, ties)
     assert np.array_equal(branches[mask], frame.aovs["uv"][mask])  # the tree: its chain's image, bit for bit
 
@@ -90,7 +98,8 @@ def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path):
 @pytest.mark.parametrize("options, message", [
     (dict(search="cone"), "with search='cone', spare_stages='freeze': allowed only with search 'linear'"),
     (dict(spare_stages="halve"), "with search='linear', spare_stages='halve': allowed only"),
-    (dict(cones="group"), "allowed are None and an image of the height's cone ratios")])
+    (dict(cones="group"), "allowed are None and an image of the height's cone ratios"),
+    (dict(cone_skip_steps=0), "cone_skip_steps=0: allowed is a whole number 1 to 4")])
 def test_the_skip_needs_the_linear_search_frozen_and_a_cone_map(tmp_path, options, message):
     cones = builder.demo_height_group() if options.pop("cones", None) else _exr_image(tmp_path, cone_field())
     with pytest.raises(ValueError, match=message):

@@ -494,19 +494,20 @@ def _depth_values(depth, depth_units):
 
 
 def node_material(plane, height, steps, refinement, depth=DEPTH, depth_units="UV", search="linear", min_steps=None,
-                  stops=(), cone_skip=None):
+                  stops=(), cone_skip=None, cone_skip_steps=1):
     """The node group tracer on ``plane``, emitting its UV; returns the group (``search`` "cone":
     ``height`` is a cone map image; ``min_steps`` default: a quarter of ``steps``; ``stops``:
     early-out branches after these stages, ``pom.early_out_shader``; ``cone_skip``: an image of
-    the cone ratios of ``height``, ``pom.build``)."""
+    the cone ratios of ``height``, with ``cone_skip_steps``, ``pom.build``)."""
     from .. import render
     from ...node_groups import pom as builder
 
-    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops) + (" skip" if cone_skip else "")
+    label = f"{search} {refinement} {steps} {depth_units}" + "".join(f" {k}" for k in stops) + (" skip" if cone_skip else "") + \
+        (f" {cone_skip_steps}" if cone_skip and cone_skip_steps != 1 else "")
     group = builder.ensure_pom_group(height, name=f"POM bench {height.name} {label}",
                                      max_steps=steps, refinement=refinement, refine_steps=REFINEMENTS[refinement],
                                      depth_units=depth_units, clamp_uv=True, interpolation="Linear", search=search,
-                                     stops=stops, cone_skip=cone_skip)
+                                     stops=stops, cone_skip=cone_skip, cone_skip_steps=cone_skip_steps)
     material, tree, emission = render.emission_material(f"nodes {label}", obj=plane)
     node = builder.pom_node(tree, group)
     value, tile = _depth_values(depth, depth_units)

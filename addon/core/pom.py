@@ -287,7 +287,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None, step_fade=None, cone_skip=False):
+          sample_cone=None, step_fade=None, cone_skip=False, cone_skip_steps=1):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -301,7 +301,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
     :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring);
     ``cone_skip`` (linear search, frozen spare stages, with ``sample_cone``): start the search below
-    the first cone step (module docstring).
+    ``cone_skip_steps`` cone steps, each from where the last one ends (module docstring).
     """
     check_refinement(refinement)
     cone = check_search(search) == "cone"
@@ -313,6 +313,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     halve = check_spare_stages(spare_stages) == "halve"
     if cone_skip and (cone or halve or sample_cone is None):
         raise ValueError("cone_skip=True: allowed only with search='linear', spare_stages='freeze' and sample_cone")
+    cone_skip_steps = check_cone_skip_steps(cone_skip_steps)
     min_steps, max_steps = check_steps(min_steps, max_steps)
     depth = check_range("depth", depth, 0.0, MAX_DEPTH, "depth units")
     reference = check_range("reference", reference, 0.0, 1.0, "height")
@@ -350,9 +351,15 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     searched = np.zeros(count, np.int32)
     if cone_skip:
         s = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]).astype(F)
-        c = read(h, sample_cone)
-        drop = (c * f / (c + s)).astype(F)  # cones are positive (cone.CONE_FLOOR): no guard
-        skipped = np.maximum(np.floor((drop / delta).astype(F)), F(0)).astype(F)
+        start, f_start, drops = h, f, np.zeros(count, F)
+        for step in range(cone_skip_steps):
+            c = read(start, sample_cone)
+            drop = np.maximum((c * f_start / (c + s)).astype(F), F(0))  # cones are positive (cone.CONE_FLOOR)
+            drops = (drops + drop).astype(F)
+            if step + 1 < cone_skip_steps:  # the next step starts where this one ends
+                start = (F(1) - drops).astype(F)
+                f_start = (start - height(start)).astype(F)
+        skipped = np.floor((drops / delta).astype(F)).astype(F)
         h = (F(1) - skipped * delta).astype(F)
     if cone:
         h, f, w, searched = _cone_search(lambda h: read(h, sample_cone), h, f, p, delta, height, max_steps)
@@ -401,6 +408,16 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
                              steps=shadow_steps, sharpness=shadow_sharpness, clamp_uv=clamp_uv)
     return Trace(uv=uv_hit, height=hit, depth=((ref - hit) * F(depth)).astype(F), shadow=shadow,
                  alpha=alpha, steps=n.astype(np.int32), searched=searched)
+
+
+MAX_CONE_SKIP_STEPS = 4
+
+
+def check_cone_skip_steps(steps):
+    """The cone skip's count of cone steps, 1 to ``MAX_CONE_SKIP_STEPS``; ``ValueError`` otherwise."""
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_CONE_SKIP_STEPS:
+        raise ValueError(f"cone_skip_steps={steps!r}: allowed is a whole number 1 to {MAX_CONE_SKIP_STEPS}")
+    return int(steps)
 
 
 def _check_fade(name, fade, count):
