@@ -12,7 +12,7 @@ pytestmark = pytest.mark.numpy  # nothing is rendered: see conftest
 def _row(variant, seconds, p95, p99, search="linear", stops=(), refinement="secant", steps=32, cone_skip=False):
     params = {"relief": "fbm256", "view_deg": 45.0, "steps": steps, "search": search, "refinement": refinement,
               "cpu_seconds": seconds / 2, "fixed_cpu_seconds": 0.01, **({"stops": list(stops)} if stops else {}),
-              **({"cone_skip": True} if cone_skip else {})}
+              **({"cone_skip": True} if cone_skip else {}), **({"cone_skip_steps": cone_skip} if cone_skip > 1 else {})}
     return {"backend": "nodes", "variant": variant, "seconds": seconds, "params": params,
             "metrics": {"uv_error_texels_p95": p95, "uv_error_texels_p99": p99}}
 
@@ -28,12 +28,13 @@ def test_the_tables_keep_the_chains_errors_and_pick_the_cheapest_within_them():
         _row("hit pom", 0.3, 0.00201, 0.015, stops=hit_stops(32), refinement="pom"),
         _row("cone", 0.7, 0.001, 0.01, search="cone", steps=8),
         _row("skip", 0.45, 0.0020001, 0.015, stops=hit_stops(32), cone_skip=True),  # roundings above: within
+        _row("skip 2", 0.47, 0.002, 0.015, stops=hit_stops(32), cone_skip=2),
     ]}
     tables = early_out.readme_tables(report)
     assert sorted(tables) == ["cpu", "equal", "pixels"]
     line = tables["equal"].splitlines()[2].split(" | ")
     assert line[4:9] == ["0.60 (0.56)", "-", "0.50 (0.44)", "0.30 (0.22) ✗", "0.70 (0.67)"]
-    assert line[9:14] == ["-", "-", "-", "0.45 (0.39)", "-"]
+    assert line[9:15] == ["-", "-", "-", "0.45 (0.39)", "0.47 (0.41)", "-"]
     assert line[-1].startswith("0.45: linear branches, cone skip, hit stops")
     pixels = tables["pixels"].splitlines()[2].split(" | ")
     assert pixels[6] == "0.49 (0.44)"  # (0.25 - 0.01) / (0.5 - 0.01), less plain (0.24 - 0.04) / (0.49 - 0.04)

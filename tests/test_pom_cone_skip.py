@@ -99,7 +99,7 @@ def test_the_skip_matches_numpy_and_its_tree_renders_its_chain(tmp_path, steps):
     (dict(search="cone"), "with search='cone', spare_stages='freeze': allowed only with search 'linear'"),
     (dict(spare_stages="halve"), "with search='linear', spare_stages='halve': allowed only"),
     (dict(cones="group"), "allowed are None and an image of the height's cone ratios"),
-    (dict(cone_skip_steps=0), "cone_skip_steps=0: allowed is a whole number 1 to 4")])
+    (dict(cone_skip_steps=3), "cone_skip_steps=3: allowed are 1 and 2")])
 def test_the_skip_needs_the_linear_search_frozen_and_a_cone_map(tmp_path, options, message):
     cones = builder.demo_height_group() if options.pop("cones", None) else _exr_image(tmp_path, cone_field())
     with pytest.raises(ValueError, match=message):

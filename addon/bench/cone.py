@@ -42,7 +42,8 @@ def variant_name(steps, search, kind=None, least=None, stops=(), refinement="sec
     prefix = {None: "", "conservative": "cone ", "relaxed": "relaxed cone "}[kind if search == "cone" else None]
     fixed = f" min {least}" if least not in (None, min_steps(steps)) else ""
     early = f" early-out {','.join(map(str, stops))}" if stops else ""
-    return f"{prefix}{steps}+{refinement}{fixed}{early}" + (" cone skip" if cone_skip else "")
+    skip = "" if not cone_skip else " cone skip" if cone_skip == 1 else f" cone skip {cone_skip:d} steps"
+    return f"{prefix}{steps}+{refinement}{fixed}{early}{skip}"
 
 
 def _plain_uv(plane):
@@ -84,11 +85,12 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     built = [("plain UV", None, _plain_uv(plane), {})]
     for steps, search, kind, least, *more in variants:  # more: stops, a refinement other than secant, cone skip
         stops, refinement = (tuple(more[0]) if more else ()), (more[1] if len(more) > 1 else "secant")
-        cone_skip = len(more) > 2 and more[2]
+        cone_skip = int(more[2]) if len(more) > 2 else 0  # its cone steps
         height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
         start = time.perf_counter()
         group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops,
-                              cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None)
+                              cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None,
+                              cone_skip_steps=max(cone_skip, 1))
         params = {"steps": steps, "min_steps": least, "refinement": refinement,
                   "refine_steps": REFINEMENTS[refinement], "search": search,
                   "build_seconds": time.perf_counter() - start, "group": group.name}
@@ -97,7 +99,7 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
         if stops:
             params.update(stops=list(stops))
         if cone_skip:
-            params.update(cone_skip=True, cone_kind=kind)
+            params.update(cone_skip=True, cone_kind=kind, **({"cone_skip_steps": cone_skip} if cone_skip > 1 else {}))
         built.append((variant_name(steps, search, kind, least, stops, refinement, cone_skip), steps,
                       plane.active_material, params))
     best, last, fixed, best_cpu, fixed_cpu = {}, {}, {}, {}, {}

@@ -13,7 +13,7 @@ against the chain's). Next to them the cone search (conservative cones) at the s
 Steps with which the cone bench reached linear's p95 and p99 on the scene (``CONE_EQUAL``), as one
 chain and with the branches after ``pom.hit_stops`` of its stages; and the linear branches with the
 cone skip (``pom.build``'s ``cone_skip``: the search starts below the first cone step, over the
-conservative cone map), after the 4 and the 8 hit stops.
+conservative cone map), after the 4 and the 8 hit stops, and with two cone steps after the 8.
 """
 
 from . import figure, markdown_table
@@ -38,7 +38,8 @@ def variants(scene):
     stops (``pom.early_out_stops``), the 4 of ``pom.hit_stops`` and its 8 (secant, and the POM
     interpolation alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
     stages (secant, and POM alone); the linear branches with the cone skip after the 4 and the 8 hit
-    stops (secant, and the 8 with POM alone)."""
+    stops (secant, and the 8 with POM alone) and with two cone steps after the 8 (the last item of
+    a variant: the skip's cone steps)."""
     from ...node_groups.pom import early_out_stops, hit_stops
 
     steps, search, kind, least = LINEAR
@@ -47,9 +48,9 @@ def variants(scene):
     return (LINEAR, (*LINEAR, early_out_stops(steps)), (*LINEAR, hit_stops(steps, 4)), (*LINEAR, hit_stops(steps)),
             (*LINEAR, hit_stops(steps), "pom"),
             cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"),
-            *((steps, search, "conservative", least, stops, refinement, True)
-              for stops, refinement in ((hit_stops(steps, 4), "secant"), (hit_stops(steps), "secant"),
-                                        (hit_stops(steps), "pom"))))
+            *((steps, search, "conservative", least, stops, refinement, cone_steps)
+              for stops, refinement, cone_steps in ((hit_stops(steps, 4), "secant", 1), (hit_stops(steps), "secant", 1),
+                                                    (hit_stops(steps), "secant", 2), (hit_stops(steps), "pom", 1))))
 
 
 def rows(quick):
@@ -62,17 +63,19 @@ def rows(quick):
                               fixed_resolution=FIXED_RESOLUTION)
 
 
-# the columns of the table after linear's chain: (search, stops, refinement, cone skip) and their headings
-COLUMNS = ((("linear", "first", "secant", False), "linear branches, first stops (8, 12, 16, 20)"),
-           (("linear", "hit 4", "secant", False), "linear branches, 4 hit stops (3, 8, 12, 18)"),
-           (("linear", "hit", "secant", False), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
-           (("linear", "hit", "pom", False), "linear branches, hit stops, POM only"),
-           (("cone", None, "secant", False), "cone chain"),
-           (("cone", "hit", "secant", False), "cone branches, hit stops"),
-           (("cone", "hit", "pom", False), "cone branches, hit stops, POM only"),
-           (("linear", "hit 4", "secant", True), "linear branches, cone skip, 4 hit stops"),
-           (("linear", "hit", "secant", True), "linear branches, cone skip, hit stops"),
-           (("linear", "hit", "pom", True), "linear branches, cone skip, hit stops, POM only"))
+# the columns of the table after linear's chain: (search, stops, refinement, the cone skip's cone
+# steps) and their headings
+COLUMNS = ((("linear", "first", "secant", 0), "linear branches, first stops (8, 12, 16, 20)"),
+           (("linear", "hit 4", "secant", 0), "linear branches, 4 hit stops (3, 8, 12, 18)"),
+           (("linear", "hit", "secant", 0), "linear branches, hit stops (2, 5, 8, 10, 12, 14, 17, 21)"),
+           (("linear", "hit", "pom", 0), "linear branches, hit stops, POM only"),
+           (("cone", None, "secant", 0), "cone chain"),
+           (("cone", "hit", "secant", 0), "cone branches, hit stops"),
+           (("cone", "hit", "pom", 0), "cone branches, hit stops, POM only"),
+           (("linear", "hit 4", "secant", 1), "linear branches, cone skip, 4 hit stops"),
+           (("linear", "hit", "secant", 1), "linear branches, cone skip, hit stops"),
+           (("linear", "hit", "secant", 2), "linear branches, cone skip 2 steps, hit stops"),
+           (("linear", "hit", "pom", 1), "linear branches, cone skip, hit stops, POM only"))
 
 
 def _key(r):
@@ -82,7 +85,7 @@ def _key(r):
     stops = tuple(p.get("stops", ()))
     placement = None if not stops else "first" if stops == early_out_stops(p["steps"]) else \
         "hit 4" if stops == hit_stops(p["steps"], 4) else "hit"
-    return p["search"], placement, p["refinement"], bool(p.get("cone_skip"))
+    return p["search"], placement, p["refinement"], p.get("cone_skip_steps", 1) if p.get("cone_skip") else 0
 
 
 def _table(report, seconds, less):
@@ -98,7 +101,7 @@ def _table(report, seconds, less):
             scenes.setdefault((p["relief"], p["view_deg"]), {})[key] = r
     lines = []
     for (relief, view), found in sorted(scenes.items()):
-        chain, plain = found[("linear", None, "secant", False)], less(found["plain"])
+        chain, plain = found[("linear", None, "secant", 0)], less(found["plain"])
         m = chain["metrics"]
 
         def within(r):  # the bench's equal-error rule: p95 and p99 at most the chain's, as the table shows

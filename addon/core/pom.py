@@ -39,7 +39,9 @@ Cone skip (``cone_skip=True``, linear search over a cone map): the cone step fro
 ``k = floor(drop / Δ)`` steps further down, at ``h = 1 - k·Δ``, keeping ``f`` of ``h = 1`` (> 0
 whenever ``k`` ≥ 1). It reads at the linear search's own heights and finds the same bracket; it
 moves the hit by roundings only, and the ray has hit ``k`` stages sooner, which an early-out
-branch (``Go k``) turns into stages not run.
+branch (``Go k``) turns into stages not run. With ``cone_skip_steps`` = 2 a second cone step
+starts where the first ends, at ``h = 1 - d₁``, with its own read of ``f`` and ``c`` there (each
+drop at least 0), and ``k = floor((d₁ + d₂) / Δ)``; ``f`` stays the one of ``h = 1``.
 
 Spare stages (``spare_stages``): with fewer than ``max_steps`` linear steps, the stages left
 after the hit either keep the state (``freeze``; the OSL loop simply stops there) or each
@@ -410,13 +412,13 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
                  alpha=alpha, steps=n.astype(np.int32), searched=searched)
 
 
-MAX_CONE_SKIP_STEPS = 4
+CONE_SKIP_STEPS = (1, 2)  # a third cone step saves fewer instructions than it costs (docs/tracing.md)
 
 
 def check_cone_skip_steps(steps):
-    """The cone skip's count of cone steps, 1 to ``MAX_CONE_SKIP_STEPS``; ``ValueError`` otherwise."""
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_CONE_SKIP_STEPS:
-        raise ValueError(f"cone_skip_steps={steps!r}: allowed is a whole number 1 to {MAX_CONE_SKIP_STEPS}")
+    """The cone skip's count of cone steps, one of ``CONE_SKIP_STEPS``; ``ValueError`` otherwise."""
+    if isinstance(steps, bool) or steps not in CONE_SKIP_STEPS:
+        raise ValueError(f"cone_skip_steps={steps!r}: allowed are 1 and 2")
     return int(steps)
 
 
