@@ -643,7 +643,8 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     the cone ratios of ``height`` in its red channel (``core.cone.cone_ratios``, read with the
     height's interpolation; one channel keeps it small): the search starts below the first cone step
     read at the top (``core.pom`` docstring), so a ray has hit stages sooner and an early-out tree
-    runs fewer."""
+    runs fewer; ``cone_skip_steps`` 2 takes a second cone step from where the first ends (two more
+    reads; it pays where the relief lets the cones reach far, docs/tracing.md)."""
     normal_scheme = check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme)
     core.check_spare_stages(spare_stages)
     _check_search(search, spare_stages)
@@ -734,7 +735,7 @@ def ensure(height=None, *, name=None, max_steps=32, refinement="pom", refine_ste
     """The node group ``name`` (default "Bumpkit POM") tracing ``height`` (default: the demo
     relief) for these options: reused when unchanged, rebuilt in place otherwise. ``search``
     "cone" needs a cone map image as ``height`` (:func:`cone_map_group`); ``stops``,
-    ``repeat_zone`` and ``cone_skip`` (an image of cone ratios) as :func:`build`."""
+    ``repeat_zone``, ``cone_skip`` (an image of cone ratios) and ``cone_skip_steps`` as :func:`build`."""
     height = demo_height_group() if height is None else height
     check_height_source(height)
     lod = core.check_lod(lod)
