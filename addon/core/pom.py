@@ -39,7 +39,9 @@ Cone skip (``cone_skip=True``, linear search over a cone map): the cone step fro
 ``k = floor(drop / Δ)`` steps further down, at ``h = 1 - k·Δ``, keeping ``f`` of ``h = 1`` (> 0
 whenever ``k`` ≥ 1). It reads at the linear search's own heights and finds the same bracket; it
 moves the hit by roundings only, and the ray has hit ``k`` stages sooner, which an early-out
-branch (``Go k``) turns into stages not run.
+branch (``Go k``) turns into stages not run. With ``cone_skip_steps`` = 2 a second cone step
+starts where the first ends, at ``h = 1 - d₁``, with its own read of ``f`` and ``c`` there (each
+drop at least 0), and ``k = floor((d₁ + d₂) / Δ)``; ``f`` stays the one of ``h = 1``.
 
 Spare stages (``spare_stages``): with fewer than ``max_steps`` linear steps, the stages left
 after the hit either keep the state (``freeze``; the OSL loop simply stops there) or each
@@ -287,7 +289,7 @@ def inside_tile(uv):
 def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0, min_steps=8,
           max_steps=32, refinement="pom", refine_steps=4, clamp_uv=False, light=None,
           shadow_steps=0, shadow_sharpness=8.0, fade=None, spare_stages="freeze", search="linear",
-          sample_cone=None, step_fade=None, cone_skip=False):
+          sample_cone=None, step_fade=None, cone_skip=False, cone_skip_steps=1):
     """Trace the view ray through the height volume; returns a :class:`Trace`.
 
     ``uv`` (N, 2) surface UVs; ``view`` (N, 3) unit tangent-space vectors towards the eye;
@@ -301,7 +303,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     "cone" (cone step mapping, with ``sample_cone(uv)`` (N, 2) → (N,) the cone ratios of
     :mod:`.cone`, UV units per unit of height, read like the heights; see the module docstring);
     ``cone_skip`` (linear search, frozen spare stages, with ``sample_cone``): start the search below
-    the first cone step (module docstring).
+    ``cone_skip_steps`` cone steps, each from where the last one ends (module docstring).
     """
     check_refinement(refinement)
     cone = check_search(search) == "cone"
@@ -313,6 +315,7 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     halve = check_spare_stages(spare_stages) == "halve"
     if cone_skip and (cone or halve or sample_cone is None):
         raise ValueError("cone_skip=True: allowed only with search='linear', spare_stages='freeze' and sample_cone")
+    cone_skip_steps = check_cone_skip_steps(cone_skip_steps)
     min_steps, max_steps = check_steps(min_steps, max_steps)
     depth = check_range("depth", depth, 0.0, MAX_DEPTH, "depth units")
     reference = check_range("reference", reference, 0.0, 1.0, "height")
@@ -350,9 +353,15 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
     searched = np.zeros(count, np.int32)
     if cone_skip:
         s = np.sqrt(p[:, 0] * p[:, 0] + p[:, 1] * p[:, 1]).astype(F)
-        c = read(h, sample_cone)
-        drop = (c * f / (c + s)).astype(F)  # cones are positive (cone.CONE_FLOOR): no guard
-        skipped = np.maximum(np.floor((drop / delta).astype(F)), F(0)).astype(F)
+        start, f_start, drops = h, f, np.zeros(count, F)
+        for step in range(cone_skip_steps):
+            c = read(start, sample_cone)
+            drop = np.maximum((c * f_start / (c + s)).astype(F), F(0))  # cones are positive (cone.CONE_FLOOR)
+            drops = (drops + drop).astype(F)
+            if step + 1 < cone_skip_steps:  # the next step starts where this one ends
+                start = (F(1) - drops).astype(F)
+                f_start = (start - height(start)).astype(F)
+        skipped = np.floor((drops / delta).astype(F)).astype(F)
         h = (F(1) - skipped * delta).astype(F)
     if cone:
         h, f, w, searched = _cone_search(lambda h: read(h, sample_cone), h, f, p, delta, height, max_steps)
@@ -401,6 +410,16 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
                              steps=shadow_steps, sharpness=shadow_sharpness, clamp_uv=clamp_uv)
     return Trace(uv=uv_hit, height=hit, depth=((ref - hit) * F(depth)).astype(F), shadow=shadow,
                  alpha=alpha, steps=n.astype(np.int32), searched=searched)
+
+
+CONE_SKIP_STEPS = (1, 2)  # a third cone step saves fewer instructions than it costs (docs/tracing.md)
+
+
+def check_cone_skip_steps(steps):
+    """The cone skip's count of cone steps, one of ``CONE_SKIP_STEPS``; ``ValueError`` otherwise."""
+    if isinstance(steps, bool) or steps not in CONE_SKIP_STEPS:
+        raise ValueError(f"cone_skip_steps={steps!r}: allowed are 1 and 2")
+    return int(steps)
 
 
 def _check_fade(name, fade, count):
