@@ -21,7 +21,8 @@ from .idioms import select, signed_bitangent
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=5, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=6, parameters=TRACED)
+SHORTCUT_STOPS = (0, 1)  # stops that test the first or the second piece at once (_entry_piece), before any stage
 
 
 def _forward(g, coordinate, nudge):
@@ -51,9 +52,9 @@ def _piece_plane(g, u, v, b):
     return height, lean * tx / b["bx_safe"], lean * ty / b["by_safe"]
 
 
-def _stage(g, state, b):
-    """One cell stage (``core.walk``'s loop body): to the next line, against the piece's plane."""
-    h, go = state["h"], state["go"]
+def _piece_exit(g, h, b):
+    """Where the ray at height ``h`` leaves the piece it is in (``core.walk``'s next line):
+    the height there (at least 0) and the drops in height to the next line along u and v."""
     uv = g.vmath("MULTIPLY_ADD", b["p"], h - b["ref"], b["uv0"])
     big_y = _forward(g, uv.y, b["nudge_v"]) * b["cy"]
     row = g.floor(big_y)
@@ -66,7 +67,13 @@ def _stage(g, state, b):
     drop_y = (g.abs(line_y - big_y) + core.NUDGE) / b["speed_y"]
     drop_x = (g.abs(line_x - big_x) + core.NUDGE) / b["speed_x"]
     h_next = g.max(h - g.min(drop_x, drop_y), 0.0)
+    return h_next, drop_x, drop_y
 
+
+def _stage(g, state, b):
+    """One cell stage (``core.walk``'s loop body): to the next line, against the piece's plane."""
+    h, go = state["h"], state["go"]
+    h_next, drop_x, drop_y = _piece_exit(g, h, b)
     h_mid = (h + h_next) * 0.5
     mid = g.vmath("MULTIPLY_ADD", b["p"], h_mid - b["ref"], b["uv0"])
     top, slope_u, slope_v = _piece_plane(g, mid.x, mid.y, b)
@@ -89,13 +96,14 @@ def _stage(g, state, b):
             "start_x": start_x, "start_y": 1.0 - start_x}
 
 
-def _entry_piece(g, b, whole, low_planes):
+def _entry_piece(g, b, whole, low_planes, second=False):
     """The shortcut before the stages: where the ray meets the plane of the piece it enters
     (classified ahead of the entry as a stage does), kept where the ray reaches it inside that
     same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
     elsewhere: a ray that leaves the piece first, rises with a plane steeper than itself or
     reaches the bottom, and the stages decide), the hit height, the piece's brick id and mask
     (so the brick is shaded without classifying the hit again) and the hit's world normal.
+    ``second``: besides, the same for the piece after it (:func:`_second_piece`), keys ending in " 1".
 
     Lean for Cycles, where every pixel runs it: the piece is classified once, its plane is
     ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in cell
@@ -105,7 +113,57 @@ def _entry_piece(g, b, whole, low_planes):
     of the bottom. The ray starts above every plane (the tops are at most 1), so a plane met
     with the ray closing on it lies below the entry; a wall at the entry has its plane at the
     entry height there (a hit of height 1 on the piece, which the stage's wall hit shades alike)."""
-    entry = g.vmath("MULTIPLY_ADD", b["p"], 1.0 - b["ref"], b["uv0"])
+    first = _piece_ahead(g, b, None, whole, low_planes)
+    state = {"hit": first["hit"], "go": 1.0 - first["found"], "id": first["id"], "mask": first["mask"],
+             "normal": _plane_normal(g, b, first, 0.0)}
+    if second:
+        state |= {f"{key} 1": value for key, value in _second_piece(g, b, first, whole, low_planes).items()}
+    return state
+
+
+def _second_piece(g, b, first, whole, low_planes):
+    """The shortcut after a miss of :func:`_entry_piece`: where the first stage leaves the entry
+    piece (its own nodes) the ray enters the next piece, classified there once; kept ("go" 0)
+    where the ray left the entry piece above its plane and above the bottom (else the stages
+    decide) and meets the next piece: on its side wall where the piece's plane lies at or above
+    the ray there (the hit the stage's nudge inside, the wall's normal), else on its plane inside
+    its rectangle as :func:`_entry_piece` tests it — what the second stage finds."""
+    h_exit, drop_x, drop_y = _piece_exit(g, 1.0, b)
+    above_first = g.math("MULTIPLY_ADD", h_exit - 1.0, first["closing"], -first["below"])  # ray − plane at the exit
+    left = g.greater(above_first, 0.0) * g.greater(h_exit, 0.0) * g.less(first["below"], 0.0)
+    h_entered = (h_exit - 1.0) + 1.0  # the stage's next height, rounded as the stages' state is
+    piece = _piece_ahead(g, b, h_entered, whole, low_planes)
+    wall = 1.0 - g.less(piece["gap"], 0.0)  # the plane at or above the ray where it enters
+    along_x = g.less(drop_x, drop_y) * wall  # the side wall crossed along u (else along v)
+    hit = select(g, wall, h_entered - b["nudge_h"], piece["hit"])
+    found = left * g.max(wall, piece["found"])
+    return {"hit": hit, "go": 1.0 - found, "id": piece["id"], "mask": piece["mask"],
+            "normal": _plane_normal(g, b, piece, wall, along_x)}
+
+
+def _plane_normal(g, b, piece, wall, along_x=0.0):
+    """The world normal of ``piece``'s plane, or where ``wall`` is 1 of its side wall facing the
+    ray (crossed along u where ``along_x``, else along v): ``core.exact_normal``."""
+    t, b_, n = b["t"], b["b"], b["n"]
+    if isinstance(wall, float):  # the plane
+        tilted = g.vmath("MULTIPLY_ADD", t, piece["slope_u"] * (-b["depth"] * b["cx"]), n)
+        return g.normalize(g.vmath("MULTIPLY_ADD", b_, piece["slope_v"] * (-b["depth"] * b["cy"]), tilted))
+    plane = 1.0 - wall
+    sign_x, sign_y, _ = g.separate(b["signs"])  # the ray's direction along u and v: the wall faces back
+    along_y = wall - along_x
+    across_u = g.math("MULTIPLY_ADD", piece["slope_u"] * plane, -b["depth"] * b["cx"], along_x * sign_x)
+    across_v = g.math("MULTIPLY_ADD", piece["slope_v"] * plane, -b["depth"] * b["cy"], along_y * sign_y)
+    tilted = g.vmath("MULTIPLY_ADD", t, across_u, g.scale(n, plane))
+    return g.normalize(g.vmath("MULTIPLY_ADD", b_, across_v, tilted))
+
+
+def _piece_ahead(g, b, h_in, whole, low_planes):
+    """The piece ahead of the ray at height ``h_in`` (None: the entry, height 1), classified once,
+    and the ray against its plane: its cell's id and mask, slopes, "below" (the plane's height
+    less 1 at the ray's position there), "gap" (the plane less the ray there), "closing" (ray
+    minus plane per unit of height), the hit height and "found" where that hit lies strictly
+    inside the piece's rectangle with the ray closing on the plane (see :func:`_entry_piece`)."""
+    entry = g.vmath("MULTIPLY_ADD", b["p"], (1.0 if h_in is None else h_in) - b["ref"], b["uv0"])
     # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
     ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
@@ -119,17 +177,18 @@ def _entry_piece(g, b, whole, low_planes):
     per_u, per_v = b["half_tilt"] / b["bx_safe"], b["half_tilt"] / b["by_safe"]
     lean_u, lean_v = g.math("MULTIPLY_ADD", a_u, per_u * 2.0, -per_u), g.math("MULTIPLY_ADD", a_v, per_v * 2.0, -per_v)
     sign_x, sign_y, _ = g.separate(b["signs"])
-    at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the entry point in cell units (fx less the nudge)
+    at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
     at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
-    # the plane's height less the entry height 1 (the mortar's: −Mortar Depth)
+    # the plane's height less 1 there (the mortar's: −Mortar Depth)
     brick_below = g.math("MULTIPLY_ADD", lean_u, at_x, g.math("MULTIPLY_ADD", g.max(lean_u, 0.0), -b["bx_safe"],
                                                               r0 * -b["hv"]))
     brick_below = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", g.max(lean_v, 0.0), -b["by_safe"],
                                                               brick_below))
     below = g.math("MULTIPLY_ADD", mask, brick_below + b["mortar_depth"], -b["mortar_depth"])
+    gap = below if h_in is None else below + (1.0 - h_in)
     slope_u, slope_v = mask * lean_u, mask * lean_v
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
-    fall = below / closing  # the hit height less 1; kept only where closing > 0 (then fall ≤ 0)
+    fall = gap / closing  # the hit height less h_in; kept only where closing > 0 (then fall ≤ 0)
     # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
     land_x = g.math("MULTIPLY_ADD", fall, b["rate_x"], at_x)
     land_y = g.math("MULTIPLY_ADD", fall, b["rate_y"], at_y)
@@ -144,13 +203,11 @@ def _entry_piece(g, b, whole, low_planes):
     # strictly inside: a hit on the rectangle's edge is left to the stages
     inside = g.less(land_x, high_x) * g.greater(land_x, low_x) * g.less(land_y, high_y) * g.greater(land_y, low_y)
     found = g.greater(closing, 0.0) * inside
-    hit = 1.0 + fall
+    hit = (1.0 if h_in is None else h_in) + fall
     if low_planes:  # a hit at or below height 0 is the bottom's
         found = found * g.greater(hit, 0.0)
-    t, b_, n = b["t"], b["b"], b["n"]
-    tilted = g.vmath("MULTIPLY_ADD", t, slope_u * (-b["depth"] * b["cx"]), n)
-    normal = g.normalize(g.vmath("MULTIPLY_ADD", b_, slope_v * (-b["depth"] * b["cy"]), tilted))
-    return {"hit": hit, "go": 1.0 - found, "id": brick_id, "mask": mask, "normal": normal}
+    return {"hit": hit, "found": found, "id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v,
+            "below": below, "gap": gap, "closing": closing}
 
 
 def _tangent_frame(g, uv_map):
@@ -180,8 +237,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     stage, the hit as it stands after each stage k of ``stops``: "Go k" (1 while the ray has not
     hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
     reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs);
-    stop 0 is the shortcut of :func:`_entry_piece`, before any stage, with "ID 0" and "Mask 0" of
-    its piece besides."""
+    stops 0 and 1 are the shortcuts of :func:`_entry_piece` (the hit in the first or the second
+    piece, before any stage), with "ID k" and "Mask k" of the hit piece besides."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
@@ -260,25 +317,33 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
             sg, v, v["p"], v["depth"], v["cx"], v["cy"], (v["t"], v["b"], v["n"]))}, inputs)["normal"]
         return hit, uv_hit, shadow, normal
 
-    walked, done = start, 0
+    walked, done, shortcuts = start, 0, None
     for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
-        walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
-                          shared=shared)
-        done = k
-        if k == 0:
-            whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
-            low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
-            entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
-                            "mortar_depth": g.input("Mortar Depth"),
-                            "t": t, "b": b_, "n": n, "depth": depth}
-            state = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes},
-                           lambda sg, v: _entry_piece(sg, v, whole, low_planes), entry_inputs)
+        if k in SHORTCUT_STOPS and k < cell_steps:  # a lean shortcut, before any stage
+            if shortcuts is None:
+                whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
+                low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
+                second = 1 in stops
+                entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
+                                "mortar_depth": g.input("Mortar Depth"),
+                                "t": t, "b": b_, "n": n, "depth": depth}
+                shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
+                                                                 **({"second": True} if second else {})},
+                                   lambda sg, v: _entry_piece(sg, v, whole, low_planes, second), entry_inputs)
+            suffix = "" if k == 0 else f" {k}"
+            state = {key: shortcuts[key + suffix] for key in ("hit", "go", "id", "mask", "normal")}
             uv_hit = g.vmath("MULTIPLY_ADD", p, state["hit"] - ref, uv0)
             shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
                       if shadow_steps else 1.0)
-            values = {"UV 0": uv_hit, "Normal 0": state["normal"], "Shadow 0": shadow, "Go 0": state["go"],
-                      "ID 0": state["id"], "Mask 0": state["mask"]}
-        elif k < cell_steps:
+            values = {f"UV {k}": uv_hit, f"Normal {k}": state["normal"], f"Shadow {k}": shadow,
+                      f"Go {k}": state["go"], f"ID {k}": state["id"], f"Mask {k}": state["mask"]}
+            for output, _, _ in _stop_outputs(k, shadow_steps):
+                g.output(output, values[output])
+            continue
+        walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
+                          shared=shared)
+        done = k
+        if k < cell_steps:
             _, uv_hit, shadow, normal = finish(walked, grouped=True)
             values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": walked["go"]}
         if k < cell_steps:
@@ -307,9 +372,9 @@ def _stop_outputs(k, shadow_steps):
                (f"Go {k}", "NodeSocketFloat", "1 while the ray has not hit")]
     if shadow_steps:
         outputs.append((f"Shadow {k}", "NodeSocketFloat", "1 lit, 0 in the relief's shadow"))
-    if k == 0:  # the entry piece, classified once: its brick is shaded without classifying the hit UV
-        outputs += [("ID 0", "NodeSocketFloat", "brick id of the hit piece"),
-                    ("Mask 0", "NodeSocketFloat", "1 where the hit piece is a brick, 0 on mortar")]
+    if k in SHORTCUT_STOPS:  # the piece classified once: its brick is shaded without classifying the hit UV
+        outputs += [(f"ID {k}", "NodeSocketFloat", "brick id of the hit piece"),
+                    (f"Mask {k}", "NodeSocketFloat", "1 where the hit piece is a brick, 0 on mortar")]
     return outputs
 
 

@@ -287,7 +287,7 @@ def _early_out(g, trace, stops, shade, self_shadow, last):
     stage); a shading point runs the stages up to the first stop after its hit and one shading
     of the brick."""
     def shaded(k):
-        piece = (g.out(trace, "ID 0"), g.out(trace, "Mask 0")) if k == 0 and "ID 0" in trace.outputs else None
+        piece = (g.out(trace, f"ID {k}"), g.out(trace, f"Mask {k}")) if f"ID {k}" in trace.outputs else None
         return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
                      g.out(trace, f"Shadow {k}") if self_shadow else None, piece)[0]
 

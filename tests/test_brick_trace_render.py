@@ -262,6 +262,40 @@ def test_cycles_entry_shortcut_keeps_the_first_stage_hit_and_leaves_the_bottom_t
     assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
 
 
+def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_planes():
+    """Where "Go 0" is 1 and "Go 1" is 0 the second shortcut's hit (the piece after the entry
+    piece, before any stage) is the one chain's: its "UV 1" the traced UV and its "Normal 1" the
+    traced normal, up to float rounding, both on side walls (a horizontal normal) and on planes;
+    it keeps every ray the first shortcut leaves that the chain's second stage hits, and no other."""
+    plane = sunlit_wall(60.0)
+    options = dict(depth=DEPTH, tracing="exact", cell_steps=8, **VALUES)
+    if early_out_self_shadow(lambda: brick_wall_material("Second", obj=plane, **options),
+                             "exact brick", 8, 0) is None:
+        return  # no early-out tree on this Blender (checked)
+    material = brick_wall_material("Second", obj=plane, **options)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 1" in n.outputs)
+    geometry = material.node_tree.nodes.new("ShaderNodeNewGeometry")
+    aovs = {"Go 0": "VALUE", "Go 1": "VALUE", "UV 1": "COLOR", "Normal 1": "COLOR", "UV": "COLOR", "Normal": "COLOR",
+            "Cell Steps": "VALUE"}
+    for output in aovs:
+        render.aov_output(material.node_tree, tracer.outputs[output], output.lower().replace(" ", "_"))
+    render.aov_output(material.node_tree, geometry.outputs["Normal"], "geometry")
+    result = render.render(resolution=(64, 64), aovs={output.lower().replace(" ", "_"): kind
+                                                      for output, kind in aovs.items()} | {"geometry": "COLOR"})
+    covered = result.alpha > 0.5
+    missed = covered & (result.aovs["go_0"] > 0.5)
+    kept = missed & (result.aovs["go_1"] < 0.5)
+    second_stage = missed & (result.aovs["cell_steps"] == 2.0)
+    assert 0.02 < second_stage.sum() / covered.sum() < second_stage.sum() / missed.sum() < 0.9
+    assert (kept == second_stage).all(), (kept.sum(), second_stage.sum())
+    uv_error = np.abs(result.aovs["uv_1"][..., :2] - result.aovs["uv"][..., :2]).max(-1)[kept]
+    normal_error = np.abs(result.aovs["normal_1"] - result.aovs["normal"]).max(-1)[kept]
+    assert uv_error.max() < 1e-6 and normal_error.max() < 1e-5, (uv_error.max(), normal_error.max())
+    facing = np.abs((result.aovs["normal_1"] * result.aovs["geometry"]).sum(-1))[kept]
+    walls = facing < 1e-4
+    assert 0.2 < walls.mean() < 0.9, walls.mean()  # side walls and planes
+
+
 @pytest.mark.parametrize("azimuth_deg", [30.0, 210.0])
 def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_border(azimuth_deg):
     """Stop 0 keeps the hit on the entry piece's plane where it lies inside the piece's rectangle
