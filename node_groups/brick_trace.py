@@ -135,6 +135,7 @@ def _second_piece(g, b, first, whole, low_planes):
     piece = _piece_ahead(g, b, h_entered, whole, low_planes)
     wall = 1.0 - g.less(piece["gap"], 0.0)  # the plane at or above the ray where it enters
     along_x = g.less(drop_x, drop_y) * wall  # the side wall crossed along u (else along v)
+    # the wall hit a nudge inside (the stage's, but for a piece shorter than two nudges along the ray)
     hit = select(g, wall, h_entered - b["nudge_h"], piece["hit"])
     found = left * g.max(wall, piece["found"])
     return {"hit": hit, "go": 1.0 - found, "id": piece["id"], "mask": piece["mask"],

@@ -272,7 +272,8 @@ def _branches(camera_rays_only):
 def early_out_stops(steps, camera_rays_only=False):
     """The stages before the last after which Cycles' shader of the exact tracer can stop
     (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
-    for the last stage (:func:`_branches`)."""
+    for the last stage (:func:`_branches`); stops 0 and 1 are the tracer's shortcuts into the
+    first and the second piece (``brick_trace.SHORTCUT_STOPS``)."""
     return tuple(range(0, min(_branches(camera_rays_only) - 1, steps)))
 
 

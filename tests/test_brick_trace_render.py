@@ -92,8 +92,8 @@ def test_exact_tracing_builds_small_and_refuses_what_it_cannot_trace():
     exact = chain("Exact")
     steps = nodes(brick_wall_material("Steps", depth=0.03, bricks_x=4, bricks_y=8))
     assert exact < steps / 2
-    # Cycles' early-out adds per stop a shading of the brick and the hit there (stop 0 also the
-    # shortcut into the entry piece): fewer nodes than a stage per branch
+    # Cycles' early-out adds per stop a shading of the brick and the hit there (stops 0 and 1 also
+    # the shortcuts into the first and the second piece): fewer nodes than a stage per branch
     early_out = nodes(brick_wall_material("Early Out", depth=0.03, tracing="exact", bricks_x=4, bricks_y=8))
     stage = chain("One More", cell_steps=exact_cell_steps(0.03, {}) + 1) - exact
     branches = len(early_out_stops(exact_cell_steps(0.03, {}))) + 1
