@@ -272,7 +272,8 @@ def _branches(camera_rays_only):
 def early_out_stops(steps, camera_rays_only=False):
     """The stages before the last after which Cycles' shader of the exact tracer can stop
     (:func:`_early_out`): the first ones, where most rays hit, one Principled BSDF each and one
-    for the last stage (:func:`_branches`)."""
+    for the last stage (:func:`_branches`); stops 0 and 1 are the tracer's shortcuts into the
+    first and the second piece (``brick_trace.SHORTCUT_STOPS``)."""
     return tuple(range(0, min(_branches(camera_rays_only) - 1, steps)))
 
 
@@ -287,7 +288,7 @@ def _early_out(g, trace, stops, shade, self_shadow, last):
     stage); a shading point runs the stages up to the first stop after its hit and one shading
     of the brick."""
     def shaded(k):
-        piece = (g.out(trace, "ID 0"), g.out(trace, "Mask 0")) if k == 0 and "ID 0" in trace.outputs else None
+        piece = (g.out(trace, f"ID {k}"), g.out(trace, f"Mask {k}")) if f"ID {k}" in trace.outputs else None
         return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
                      g.out(trace, f"Shadow {k}") if self_shadow else None, piece)[0]
 
