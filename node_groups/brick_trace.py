@@ -318,38 +318,35 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
             sg, v, v["p"], v["depth"], v["cx"], v["cy"], (v["t"], v["b"], v["n"]))}, inputs)["normal"]
         return hit, uv_hit, shadow, normal
 
-    walked, done, shortcuts = start, 0, None
+    shortcut_stops = [k for k in stops if k in SHORTCUT_STOPS]  # stops are below the cell steps
+    if shortcut_stops:  # the lean shortcuts, before any stage: one group for both pieces
+        whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
+        low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
+        second = 1 in shortcut_stops
+        entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
+                        "mortar_depth": g.input("Mortar Depth"), "t": t, "b": b_, "n": n, "depth": depth}
+        shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
+                                                         **({"second": True} if second else {})},
+                           lambda sg, v: _entry_piece(sg, v, whole, low_planes, second), entry_inputs)
+    walked, done = start, 0
     for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
-        if k in SHORTCUT_STOPS and k < cell_steps:  # a lean shortcut, before any stage
-            if shortcuts is None:
-                whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
-                low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
-                second = 1 in stops
-                entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
-                                "mortar_depth": g.input("Mortar Depth"),
-                                "t": t, "b": b_, "n": n, "depth": depth}
-                shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
-                                                                 **({"second": True} if second else {})},
-                                   lambda sg, v: _entry_piece(sg, v, whole, low_planes, second), entry_inputs)
-            suffix = "" if k == 0 else f" {k}"
-            state = {key: shortcuts[key + suffix] for key in ("hit", "go", "id", "mask", "normal")}
+        if k in shortcut_stops:
+            state = {key: shortcuts[key + ("" if k == 0 else f" {k}")] for key in ("hit", "go", "id", "mask", "normal")}
             uv_hit = g.vmath("MULTIPLY_ADD", p, state["hit"] - ref, uv0)
             shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
                       if shadow_steps else 1.0)
             values = {f"UV {k}": uv_hit, f"Normal {k}": state["normal"], f"Shadow {k}": shadow,
                       f"Go {k}": state["go"], f"ID {k}": state["id"], f"Mask {k}": state["mask"]}
-            for output, _, _ in _stop_outputs(k, shadow_steps):
-                g.output(output, values[output])
-            continue
-        walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
-                          shared=shared)
-        done = k
-        if k < cell_steps:
+        else:
+            walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
+                              shared=shared)
+            done = k
+            if k == cell_steps:  # the last: the outputs after every stage, below
+                break
             _, uv_hit, shadow, normal = finish(walked, grouped=True)
             values = {f"UV {k}": uv_hit, f"Normal {k}": normal, f"Shadow {k}": shadow, f"Go {k}": walked["go"]}
-        if k < cell_steps:
-            for output, _, _ in _stop_outputs(k, shadow_steps):
-                g.output(output, values[output])
+        for output, _, _ in _stop_outputs(k, shadow_steps):
+            g.output(output, values[output])
     hit, uv_hit, shadow, normal = finish(walked)
     g.output("UV", uv_hit)
     g.output("Height", hit)
