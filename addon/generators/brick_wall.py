@@ -31,9 +31,6 @@ TRACING = Choice("Tracing", (("AUTO", "Auto", "exact bricks where they apply (Be
                  "AUTO", "how the view ray finds the bricks")
 
 
-STACK_REASON = compat.CYCLES_STACK_REASON
-
-
 def tracing(values):
     """The tracer that runs for ``values``, "exact" or "steps", its self-shadow samples, and why
     (the sidebar's note: one line more where Cycles' shader stack before 5.2 changed them)."""
@@ -55,10 +52,11 @@ def tracing(values):
         steps_fitting = compat.cycles_stack_shadow_steps("brick steps", None, shadow_steps, camera_rays_only)
         if fitting is None or (chosen == "AUTO" and steps_fitting == shadow_steps):
             shadows = f" and {shadow_steps} shadow steps" if fitting is not None else ""
-            kind, note = "steps", f"Tracing: steps; exact bricks' {cells} cell steps{shadows} do not fit: {STACK_REASON}"
+            kind, note = "steps", (f"Tracing: steps; exact bricks' {cells} cell steps{shadows} do not fit: "
+                                   f"{compat.CYCLES_STACK_REASON}")
             fitting = steps_fitting
     if fitting != shadow_steps:
-        note += f"; Shadow Steps {shadow_steps} → {fitting}: {STACK_REASON} for more"
+        note += f"; Shadow Steps {shadow_steps} → {fitting}: {compat.CYCLES_STACK_REASON} for more"
     return kind, fitting, note
 
 
