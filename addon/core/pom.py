@@ -418,7 +418,7 @@ CONE_SKIP_STEPS = (1, 2)  # a third cone step saves fewer instructions than it c
 def check_cone_skip_steps(steps):
     """The cone skip's count of cone steps, one of ``CONE_SKIP_STEPS``; ``ValueError`` otherwise."""
     if isinstance(steps, bool) or steps not in CONE_SKIP_STEPS:
-        raise ValueError(f"cone_skip_steps={steps!r}: allowed are 1 and 2")
+        raise ValueError(f"cone_skip_steps={steps!r}: allowed are {' and '.join(map(str, CONE_SKIP_STEPS))}")
     return int(steps)
 
 
