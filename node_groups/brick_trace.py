@@ -21,8 +21,11 @@ from .idioms import select, signed_bitangent
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=6, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=7, parameters=TRACED)
 SHORTCUT_STOPS = (0, 1)  # stops that test the first or the second piece at once (_entry_piece), before any stage
+# a shortcut's hit less than this below the height it starts from is left to the stages: a plane
+# met right there, or one the ray runs along (closing 0, which Cycles' division turns into fall 0)
+START_FALL = 1e-30
 
 
 def _forward(g, coordinate, nudge):
@@ -102,19 +105,21 @@ def _entry_piece(g, b, whole, low_planes, second=False):
     same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
     elsewhere: a ray that leaves the piece first, rises with a plane steeper than itself or
     reaches the bottom, and the stages decide), the hit height, the piece's brick id and mask
-    (so the brick is shaded without classifying the hit again) and the hit's world normal.
+    (so the brick is shaded without classifying the hit again) and the hit's world normal (not
+    normalised: the Principled BSDF it feeds normalises it).
     ``second``: besides, the same for the piece after it (:func:`_second_piece`), keys ending in " 1".
 
     Lean for Cycles, where every pixel runs it: the piece is classified once, its plane is
-    ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in cell
-    coordinates instead of classifying the hit UV; ``whole`` (the built counts are whole
-    numbers, per axis) leaves out the tile border a fractional count cuts its last cell at,
-    and ``low_planes`` (Height Variance + Tilt > 1: a brick top can reach height 0) adds the test
-    of the bottom. The ray starts above every plane (the tops are at most 1), so a plane met
-    with the ray closing on it lies below the entry; a wall at the entry has its plane at the
-    entry height there (a hit of height 1 on the piece, which the stage's wall hit shades alike)."""
+    ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in the
+    piece's own units instead of classifying the hit UV, both axes and the fall below the entry in
+    one vector; ``whole`` (the built counts are whole numbers, per axis) leaves out the tile border
+    a fractional count cuts its last cell at, and ``low_planes`` (Height Variance + Tilt > 1: a
+    brick top can reach height 0) adds the test of the bottom after the entry piece (in it, a fall
+    of less than 1 keeps the hit above 0). The ray starts above every plane (the tops are at most
+    1), so a plane met with the ray closing on it lies below the entry; a plane met right at the
+    entry is left to the stages (:data:`START_FALL`)."""
     first = _piece_ahead(g, b, None, whole, low_planes)
-    state = {"hit": first["hit"], "go": 1.0 - first["found"], "id": first["id"], "mask": first["mask"],
+    state = {"hit": first["hit"], "go": first["miss"], "id": first["id"], "mask": first["mask"],
              "normal": _plane_normal(g, b, first, 0.0)}
     if second:
         state |= {f"{key} 1": value for key, value in _second_piece(g, b, first, whole, low_planes).items()}
@@ -137,7 +142,7 @@ def _second_piece(g, b, first, whole, low_planes):
     along_x = g.less(drop_x, drop_y) * wall  # the side wall crossed along u (else along v)
     # the wall hit a nudge inside (the stage's, but for a piece shorter than two nudges along the ray)
     hit = select(g, wall, h_entered - b["nudge_h"], piece["hit"])
-    found = left * g.max(wall, piece["found"])
+    found = left * g.max(wall, 1.0 - piece["miss"])
     return {"hit": hit, "go": 1.0 - found, "id": piece["id"], "mask": piece["mask"],
             "normal": _plane_normal(g, b, piece, wall, along_x)}
 
@@ -146,9 +151,9 @@ def _plane_normal(g, b, piece, wall, along_x=0.0):
     """The world normal of ``piece``'s plane, or where ``wall`` is 1 of its side wall facing the
     ray (crossed along u where ``along_x``, else along v): ``core.exact_normal``."""
     t, b_, n = b["t"], b["b"], b["n"]
-    if isinstance(wall, float):  # the plane
+    if isinstance(wall, float):  # the plane (stop 0's: not normalised, the Principled BSDF normalises it)
         tilted = g.vmath("MULTIPLY_ADD", t, piece["slope_u"] * (-b["depth"] * b["cx"]), n)
-        return g.normalize(g.vmath("MULTIPLY_ADD", b_, piece["slope_v"] * (-b["depth"] * b["cy"]), tilted))
+        return g.vmath("MULTIPLY_ADD", b_, piece["slope_v"] * (-b["depth"] * b["cy"]), tilted)
     plane = 1.0 - wall
     sign_x, sign_y, _ = g.separate(b["signs"])  # the ray's direction along u and v: the wall faces back
     along_y = wall - along_x
@@ -162,8 +167,8 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     """The piece ahead of the ray at height ``h_in`` (None: the entry, height 1), classified once,
     and the ray against its plane: its cell's id and mask, slopes, "below" (the plane's height
     less 1 at the ray's position there), "gap" (the plane less the ray there), "closing" (ray
-    minus plane per unit of height), the hit height and "found" where that hit lies strictly
-    inside the piece's rectangle with the ray closing on the plane (see :func:`_entry_piece`)."""
+    minus plane per unit of height), the hit height and "miss": 0 where that hit lies inside the
+    piece's rectangle below ``h_in`` (the ray closing on the plane), else 1 (see :func:`_entry_piece`)."""
     entry = g.vmath("MULTIPLY_ADD", b["p"], (1.0 if h_in is None else h_in) - b["ref"], b["uv0"])
     # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
     ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
@@ -180,34 +185,39 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     sign_x, sign_y, _ = g.separate(b["signs"])
     at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
     at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
-    # the plane's height less 1 there (the mortar's: −Mortar Depth)
-    brick_below = g.math("MULTIPLY_ADD", lean_u, at_x, g.math("MULTIPLY_ADD", g.max(lean_u, 0.0), -b["bx_safe"],
-                                                              r0 * -b["hv"]))
-    brick_below = g.math("MULTIPLY_ADD", lean_v, at_y, g.math("MULTIPLY_ADD", g.max(lean_v, 0.0), -b["by_safe"],
-                                                              brick_below))
-    below = g.math("MULTIPLY_ADD", mask, brick_below + b["mortar_depth"], -b["mortar_depth"])
-    gap = below if h_in is None else below + (1.0 - h_in)
     slope_u, slope_v = mask * lean_u, mask * lean_v
+    # the plane's height less 1 there: slope·at − max(slope, 0)·(bx, by) − Height Variance·r0 on a
+    # brick (mask·max(lean, 0) = max(slope, 0)), −Mortar Depth on the mortar
+    lift = g.math("MULTIPLY_ADD", mask, g.math("MULTIPLY_ADD", r0, -b["hv"], b["mortar_depth"]), -b["mortar_depth"])
+    below = g.math("MULTIPLY_ADD", slope_v, at_y, g.math("MULTIPLY_ADD", g.max(slope_v, 0.0), -b["by_safe"], lift))
+    below = g.math("MULTIPLY_ADD", slope_u, at_x, g.math("MULTIPLY_ADD", g.max(slope_u, 0.0), -b["bx_safe"], below))
+    gap = below if h_in is None else below + (1.0 - h_in)
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
-    fall = gap / closing  # the hit height less h_in; kept only where closing > 0 (then fall ≤ 0)
-    # the hit in cell units against the piece's rectangle: [0, bx) or [bx, 1), [0, by) or [by, 1)
-    land_x = g.math("MULTIPLY_ADD", fall, b["rate_x"], at_x)
-    land_y = g.math("MULTIPLY_ADD", fall, b["rate_y"], at_y)
-    low_x, high_x = g.math("MULTIPLY_ADD", in_x, -b["bx"], b["bx"]), g.math("MULTIPLY_ADD", in_x, b["bx"] - 1.0, 1.0)
-    low_y, high_y = g.math("MULTIPLY_ADD", in_y, -b["by"], b["by"]), g.math("MULTIPLY_ADD", in_y, b["by"] - 1.0, 1.0)
+    fall = gap / closing  # the hit height less h_in; a hit only where closing > 0 (then fall ≤ 0)
+    # the hit in the piece's own units, (land − low) / width per axis (the rectangle [0, bx) or
+    # [bx, 1) across, [0, by) or [by, 1) up), and −fall: inside the piece and below h_in
+    # (closing > 0) where all three lie in [0, 1), i.e. their floors are 0 (vectors: fewer nodes)
+    land = g.vmath("MULTIPLY_ADD", fall, b["rates"], g.combine(at_x, at_y, fall))  # (land_x, land_y, fall)
+    brick = g.combine(in_x, in_y, 0.0)
+    bx, by = b["bx_safe"], b["by_safe"]
+    per_mortar_x, per_mortar_y = 1.0 / (1.0 - b["bx"]), 1.0 / (1.0 - b["by"])  # 0 where the mortar is 0 wide
+    per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(1.0 / bx - per_mortar_x, 1.0 / by - per_mortar_y, 0.0),
+                        g.combine(per_mortar_x, per_mortar_y, -1.0))
+    offset = g.vmath("MULTIPLY_ADD", brick, g.combine(b["bx"] * per_mortar_x, b["by"] * per_mortar_y, 0.0),
+                     g.combine(-b["bx"] * per_mortar_x, -b["by"] * per_mortar_y, -START_FALL))
+    rest = g.vmath("FLOOR", g.vmath("MULTIPLY_ADD", land, per_width, offset))
+    miss = g.min(g.dot(rest, rest), 1.0)  # the floors are whole numbers
     if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
         border = g.math("MULTIPLY_ADD", parity, 0.5, b["border_x"]) - column
-        high_x = g.min(high_x, border + b["falling_x"] * core.FAR)
-        low_x = g.max(low_x, border - b["rising_x"] * core.FAR)
+        land_x, _, _ = g.separate(land)
+        miss = g.max(miss, select(g, b["rising_x"], g.greater(land_x, border), g.less(land_x, border)))
     if not whole[1]:  # a fractional last row ends at v = 1
-        high_y = g.min(high_y, b["last_row"] - row)
-    # strictly inside: a hit on the rectangle's edge is left to the stages
-    inside = g.less(land_x, high_x) * g.greater(land_x, low_x) * g.less(land_y, high_y) * g.greater(land_y, low_y)
-    found = g.greater(closing, 0.0) * inside
+        _, land_y, _ = g.separate(land)
+        miss = g.max(miss, g.greater(land_y, b["last_row"] - row))
     hit = (1.0 if h_in is None else h_in) + fall
-    if low_planes:  # a hit at or below height 0 is the bottom's
-        found = found * g.greater(hit, 0.0)
-    return {"hit": hit, "found": found, "id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v,
+    if low_planes and h_in is not None:  # a hit at or below height 0 is the bottom's (from the entry: −fall < 1)
+        miss = g.max(miss, 1.0 - g.greater(hit, 0.0))
+    return {"hit": hit, "miss": miss, "id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v,
             "below": below, "gap": gap, "closing": closing}
 
 
@@ -271,7 +281,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     t, b_, n, view = _tangent_frame(g, uv_map)
     z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
     per_z = depth / z
-    p = g.combine(g.dot(view, t) * per_z, g.dot(view, b_) * per_z, 0.0)
+    p = g.scale(g.combine(g.dot(view, t), g.dot(view, b_), 0.0), per_z)  # one node for both products
 
     # per ray: the cell rates and the directions the walk needs (core.walk's preamble)
     cx, cy = g.input("Bricks X"), g.input("Bricks Y")
@@ -323,7 +333,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
         low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
         second = 1 in shortcut_stops
-        entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size,
+        entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size, "rates": rates,
                         "mortar_depth": g.input("Mortar Depth"), "t": t, "b": b_, "n": n, "depth": depth}
         shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
                                                          **({"second": True} if second else {})},
