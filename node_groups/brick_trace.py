@@ -221,6 +221,16 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
             "below": below, "gap": gap, "closing": closing}
 
 
+def _cycles_bitangent(g, n, t, uv_map):
+    """The bitangent of ``uv_map`` as Cycles' Normal Map node makes it, ``sign · N × T``, from its
+    attribute "tangent_sign" (interpolated: ±1 within 2e-7) and the frame's N and T: a third of
+    the Normal Map node's instructions. Cycles only (EEVEE has no such attribute): the shortcuts,
+    which only Cycles' early-out tree reads, use it."""
+    name = "tangent_sign" if uv_map == "" else f"{uv_map}.tangent_sign"
+    sign = g.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name, label="Tangent Sign")
+    return g.scale(g.cross(n, t), g.out(sign, "Fac"))
+
+
 def _tangent_frame(g, uv_map):
     """World-space T, signed B, N and the view towards the eye: ``pom._tangent_frame``'s frame
     with the bitangent read in one node (:func:`.idioms.signed_bitangent`)."""
@@ -237,6 +247,31 @@ def _exact_normal(g, walked, p, depth, cx, cy, frame):
     nx = walked["wall_x"] * (1.0 - rising_x * 2.0) - plane * depth * walked["slope_u"] * cx
     ny = walked["wall_y"] * (1.0 - rising_y * 2.0) - plane * depth * walked["slope_v"] * cy
     return g.normalize(g.scale(t, nx) + g.scale(b, ny) + g.scale(n, plane))
+
+
+def _parallax(g, view, t, b, n, depth):
+    """``pom._parallax`` of the tangent-space view, read from the dot products with the frame."""
+    z = g.max(g.dot(view, n), pom_core.Z_MIN)
+    return g.scale(g.combine(g.dot(view, t), g.dot(view, b), 0.0), depth / z)  # one node for both products
+
+
+def _ray_preamble(g, p, cx, cy, cell_size, nudge_step, whole_x):
+    """Per ray (``core.walk``'s preamble): the cell rates and the directions the walk needs."""
+    rates = p * cell_size
+    rate_x, rate_y, _ = g.separate(rates)
+    rising_x, rising_y = g.less(rate_x, 0.0), g.less(rate_y, 0.0)
+    # the nudge ahead along the ray, ±NUDGE cells where the ray moves along the axis (core.walk's
+    # nudge_u · Bricks X), in cell units and in UV units
+    signs = g.vmath("SIGN", rates) if compat.vector_math_sign() else \
+        g.combine(g.math("SIGN", rate_x), g.math("SIGN", rate_y), 0.0)  # rates.z is 0
+    nudge_u, nudge_v, _ = g.separate(signs * nudge_step)
+    speed_x = g.max(g.abs(rate_x), core.RATE_MIN)
+    speed_y = g.max(g.abs(rate_y), core.RATE_MIN)
+    return {"p": p, "rates": rates, "signs": signs, "rate_x": rate_x, "rate_y": rate_y, "rising_x": rising_x,
+            "falling_x": 1.0 - rising_x, "rising_y": rising_y, "nudge_u": nudge_u, "nudge_v": nudge_v,
+            "speed_x": speed_x, "speed_y": speed_y, "nudge_h": core.NUDGE / g.max(speed_x, speed_y),
+            "last_row": cy + (1.0 - rising_y) * core.FAR,
+            "border_x": cx * rising_x + (rising_x * 2.0 - 1.0) * whole_x * core.FAR}
 
 
 def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
@@ -279,37 +314,18 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     g = Graph(tree)
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
     t, b_, n, view = _tangent_frame(g, uv_map)
-    z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
-    per_z = depth / z
-    p = g.scale(g.combine(g.dot(view, t), g.dot(view, b_), 0.0), per_z)  # one node for both products
-
-    # per ray: the cell rates and the directions the walk needs (core.walk's preamble)
+    p = _parallax(g, view, t, b_, n, depth)
     cx, cy = g.input("Bricks X"), g.input("Bricks Y")
     mx, bx, by = mortar_shares(g, g.input("Mortar"), g.input("Equal Joints"), cx, cy)
     cell_size = g.combine(cx, cy, 0.0)
-    rates = p * cell_size
-    rate_x, rate_y, _ = g.separate(rates)
-    rising_x, rising_y = g.less(rate_x, 0.0), g.less(rate_y, 0.0)
-    # the nudge ahead along the ray, ±NUDGE cells where the ray moves along the axis (core.walk's
-    # nudge_u · Bricks X), in cell units and in UV units
-    signs = g.vmath("SIGN", rates) if compat.vector_math_sign() else \
-        g.combine(g.math("SIGN", rate_x), g.math("SIGN", rate_y), 0.0)  # rates.z is 0
     nudge_step = -core.NUDGE / cell_size  # a constant vector
-    nudge = signs * nudge_step
-    nudge_u, nudge_v, _ = g.separate(nudge)
-    speed_x = g.max(g.abs(rate_x), core.RATE_MIN)
-    speed_y = g.max(g.abs(rate_y), core.RATE_MIN)
     whole_x = g.math("COMPARE", g.math("CEIL", cx), cx, 0.0)
-    shared = {"p": p, "ref": ref, "uv0": uv0, "cx": cx, "cy": cy, "bx": bx, "by": by,
-              "rate_x": rate_x, "rate_y": rate_y, "rising_x": rising_x, "falling_x": 1.0 - rising_x,
-              "rising_y": rising_y,
-              "nudge_u": nudge_u, "nudge_v": nudge_v,
-              "speed_x": speed_x, "speed_y": speed_y, "nudge_h": core.NUDGE / g.max(speed_x, speed_y),
-              "last_row": cy + (1.0 - rising_y) * core.FAR,
-              "border_x": cx * rising_x + (rising_x * 2.0 - 1.0) * whole_x * core.FAR,
+    shared = {"ref": ref, "uv0": uv0, "cx": cx, "cy": cy, "bx": bx, "by": by,
               "seed": g.input("Seed"), "hv": g.input("Height Variance"), "half_tilt": g.input("Tilt") * 0.5,
               "mortar_level": 1.0 - g.input("Mortar Depth"), "bx_safe": g.max(bx, brick_core.TINY),
               "by_safe": g.max(by, brick_core.TINY)}
+    ray = _ray_preamble(g, p, cx, cy, cell_size, nudge_step, whole_x)
+    shared |= {key: ray[key] for key in ray if key not in ("rates", "signs")}
     start = {key: 0.0 for key in ("hit", "stages", "slope_u", "slope_v", "wall_x", "wall_y", "start_x",
                                   "start_y")} | {"h": 1.0, "go": 1.0}
     reads = pom._Reads(g, height, False, p, ref, uv0)
@@ -333,8 +349,12 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         whole = [float(p_all[key]).is_integer() for key in ("bricks_x", "bricks_y")]
         low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
         second = 1 in shortcut_stops
-        entry_inputs = {**shared, "nudge_step": nudge_step, "signs": signs, "cell_size": cell_size, "rates": rates,
-                        "mortar_depth": g.input("Mortar Depth"), "t": t, "b": b_, "n": n, "depth": depth}
+        # the frame every pixel runs in Cycles: its bitangent without the Normal Map node (the
+        # stages keep the frame EEVEE shares; the two agree up to float rounding)
+        b_cycles = _cycles_bitangent(g, n, t, uv_map)
+        fast = _ray_preamble(g, _parallax(g, view, t, b_cycles, n, depth), cx, cy, cell_size, nudge_step, whole_x)
+        entry_inputs = {**shared, **fast, "nudge_step": nudge_step, "cell_size": cell_size,
+                        "mortar_depth": g.input("Mortar Depth"), "t": t, "b": b_cycles, "n": n, "depth": depth}
         shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
                                                          **({"second": True} if second else {})},
                            lambda sg, v: _entry_piece(sg, v, whole, low_planes, second), entry_inputs)
@@ -342,7 +362,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
         if k in shortcut_stops:
             state = {key: shortcuts[key + ("" if k == 0 else f" {k}")] for key in ("hit", "go", "id", "mask", "normal")}
-            uv_hit = g.vmath("MULTIPLY_ADD", p, state["hit"] - ref, uv0)
+            uv_hit = g.vmath("MULTIPLY_ADD", fast["p"], state["hit"] - ref, uv0)
             shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
                       if shadow_steps else 1.0)
             values = {f"UV {k}": uv_hit, f"Normal {k}": state["normal"], f"Shadow {k}": shadow,

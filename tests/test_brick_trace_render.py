@@ -319,3 +319,30 @@ def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_bor
     render.aov_output(material.node_tree, tracer.outputs["Go 0"], "go")
     go = render.render(resolution=(48, 48), aovs={"go": "VALUE"}).aovs["go"]
     assert 0.0 < go.mean() < 0.5, go.mean()
+
+
+def test_cycles_shortcuts_read_the_bitangent_sign_of_a_mirrored_uv_island():
+    """The shortcuts every pixel runs in Cycles take the bitangent from the attribute
+    "tangent_sign" instead of a Normal Map node: on a UV island mirrored in u (sign −1) the
+    early-out tree still renders the one chain's pixels, and where "Go 0" is 0 its "UV 0" is the
+    chain's traced UV."""
+    options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **VALUES)
+    plane = sunlit_wall(60.0)
+    mirror_u(plane)
+    if not early_out_self_shadow(lambda: brick_wall_material("Mirrored", obj=plane, **options), "exact brick", 12, 0):
+        return  # this Blender builds the one chain (checked)
+    images = {}
+    for early_out in (True, False):
+        brick_wall_material(f"Mirrored {early_out}", obj=plane, early_out=early_out, **options)
+        images[early_out] = render.render(resolution=(48, 48)).combined
+    difference = np.abs(images[True] - images[False]).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+    material = brick_wall_material("Mirrored Go", obj=plane, **options)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
+    for output, aov in (("Go 0", "go"), ("UV 0", "entry_uv"), ("UV", "chain_uv")):
+        render.aov_output(material.node_tree, tracer.outputs[output], aov)
+    result = render.render(resolution=(48, 48), aovs={"go": "VALUE", "entry_uv": "COLOR", "chain_uv": "COLOR"})
+    kept = (result.alpha > 0.5) & (result.aovs["go"] < 0.5)
+    assert kept.sum() > 0.5 * (result.alpha > 0.5).sum()
+    error = np.abs(result.aovs["entry_uv"][..., :2] - result.aovs["chain_uv"][..., :2]).max(-1)[kept]
+    assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
