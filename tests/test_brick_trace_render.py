@@ -296,6 +296,23 @@ def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_pl
     assert 0.2 < walls.mean() < 0.9, walls.mean()  # side walls and planes
 
 
+def _tree_renders_the_one_chain_image(plane, name, options):
+    """Where this Blender builds Cycles' early-out tree of ``options``: assert that it renders
+    the one chain's pixels and return the tracer group node of a third material "``name`` Go"
+    (None where it builds the one chain)."""
+    if not early_out_self_shadow(lambda: brick_wall_material(name, obj=plane, **options), "exact brick",
+                                 options["cell_steps"], 0):
+        return None
+    images = {}
+    for early_out in (True, False):
+        brick_wall_material(f"{name} {early_out}", obj=plane, early_out=early_out, **options)
+        images[early_out] = render.render(resolution=(48, 48)).combined
+    difference = np.abs(images[True] - images[False]).max(-1)
+    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
+    material = brick_wall_material(f"{name} Go", obj=plane, **options)
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
+
+
 @pytest.mark.parametrize("azimuth_deg", [30.0, 210.0])
 def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_border(azimuth_deg):
     """Stop 0 keeps the hit on the entry piece's plane where it lies inside the piece's rectangle
@@ -306,17 +323,10 @@ def test_cycles_entry_shortcut_renders_the_one_chain_image_across_a_cut_tile_bor
     cut = dict(bricks_x=2.5, bricks_y=3.5, mortar=0.2, tilt=0.3, height_variance=0.2, seed=4)
     options = dict(depth=0.15, tracing="exact", cell_steps=12, **cut)
     plane = sunlit_wall(view_deg, azimuth_deg)
-    if not early_out_self_shadow(lambda: brick_wall_material("Cut", obj=plane, **options), "exact brick", 12, 0):
+    tracer = _tree_renders_the_one_chain_image(plane, "Cut", options)
+    if tracer is None:
         return  # this Blender builds the one chain (checked)
-    images = {}
-    for early_out in (True, False):
-        brick_wall_material(f"Cut {early_out}", obj=plane, early_out=early_out, **options)
-        images[early_out] = render.render(resolution=(48, 48)).combined
-    difference = np.abs(images[True] - images[False]).max(-1)
-    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
-    material = brick_wall_material("Cut Go", obj=plane, **options)
-    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
-    render.aov_output(material.node_tree, tracer.outputs["Go 0"], "go")
+    render.aov_output(tracer.id_data, tracer.outputs["Go 0"], "go")
     go = render.render(resolution=(48, 48), aovs={"go": "VALUE"}).aovs["go"]
     assert 0.0 < go.mean() < 0.5, go.mean()
 
@@ -329,18 +339,11 @@ def test_cycles_shortcuts_read_the_bitangent_sign_of_a_mirrored_uv_island():
     options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **VALUES)
     plane = sunlit_wall(60.0)
     mirror_u(plane)
-    if not early_out_self_shadow(lambda: brick_wall_material("Mirrored", obj=plane, **options), "exact brick", 12, 0):
+    tracer = _tree_renders_the_one_chain_image(plane, "Mirrored", options)
+    if tracer is None:
         return  # this Blender builds the one chain (checked)
-    images = {}
-    for early_out in (True, False):
-        brick_wall_material(f"Mirrored {early_out}", obj=plane, early_out=early_out, **options)
-        images[early_out] = render.render(resolution=(48, 48)).combined
-    difference = np.abs(images[True] - images[False]).max(-1)
-    assert difference.max() <= 1e-6, ((difference > 1e-6).sum(), difference.max())
-    material = brick_wall_material("Mirrored Go", obj=plane, **options)
-    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and "Go 0" in n.outputs)
     for output, aov in (("Go 0", "go"), ("UV 0", "entry_uv"), ("UV", "chain_uv")):
-        render.aov_output(material.node_tree, tracer.outputs[output], aov)
+        render.aov_output(tracer.id_data, tracer.outputs[output], aov)
     result = render.render(resolution=(48, 48), aovs={"go": "VALUE", "entry_uv": "COLOR", "chain_uv": "COLOR"})
     kept = (result.alpha > 0.5) & (result.aovs["go"] < 0.5)
     assert kept.sum() > 0.5 * (result.alpha > 0.5).sum()
