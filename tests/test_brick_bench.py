@@ -50,3 +50,36 @@ def test_metrics_count_label_changes_and_nan():
     assert np.isclose(metrics["wrong_pixels_pct"], 100 / 3)
     assert metrics["side_wall_wrong_pct"] == 0.0 and np.isclose(metrics["other_wrong_pct"], 100 / 3)
     assert bench.labels(uv[:2], **values).tolist() == [0.0, -1.0]
+
+
+@pytest.mark.slow
+def test_instruction_cases_cut_the_walls_cycles_tree_where_they_say():
+    """The callgrind measure's cases (``bench.instructions``) build the sidebar wall's Cycles tree
+    cut at the named place; an unknown case is refused by name."""
+    from bumpkit.addon.bench import cost, instructions
+
+    plane = cost._scene((8, 8))
+    built = {case: instructions.build(case, plane) for case in instructions.CASES}
+
+    def surface(case):  # the node feeding the Cycles (or the only) Material Output
+        outputs = [n for n in built[case].node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
+        output = next((n for n in outputs if n.target == "CYCLES"), outputs[0])
+        return output.inputs["Surface"].links[0].from_node
+
+    def plain(node):
+        return node.bl_idname == "ShaderNodeBsdfPrincipled" and not any(s.is_linked for s in node.inputs)
+
+    assert plain(surface("principled")) and not plain(surface("untraced"))
+    assert surface("stop0").bl_idname == "ShaderNodeBsdfPrincipled" and not plain(surface("stop0"))
+    tree, first = surface("wall"), surface("stop0_test")
+    assert tree.bl_idname == first.bl_idname == "ShaderNodeMixShader"
+    assert first.inputs[0].links[0].from_socket.name == "Go 0" and plain(first.inputs[2].links[0].from_node)
+    second = surface("stops01_test").inputs[2].links[0].from_node
+    assert second.inputs[0].links[0].from_socket.name == "Go 1" and plain(second.inputs[2].links[0].from_node)
+    assert not plain(tree.inputs[2].links[0].from_node.inputs[2].links[0].from_node)
+    chain = built["chain"].node_tree
+    eevee = next(n for n in chain.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE")
+    assert surface("chain") == eevee.inputs["Surface"].links[0].from_node
+    assert len({material.name for material in built.values()}) == len(built)
+    with pytest.raises(ValueError, match="--cases: nothing unknown; allowed are principled"):
+        instructions.measure(["nothing"])

@@ -106,6 +106,7 @@ def _child(cases, resolution, labels_path):
     scene.render.threads_mode = "FIXED"
     scene.render.threads = 1
     materials = {case: build(case, plane) for case in cases}
+
     def mark():  # callgrind writes the counts so far (its next numbered file) and starts from zero
         subprocess.run(["callgrind_control", "--dump", str(os.getpid())], check=True, capture_output=True)
 
@@ -131,15 +132,16 @@ def _totals(path):
 
 def measure(cases, resolution=32, keep=None):
     """{case: instructions per pixel and sample} (see the module's docstring)."""
-    if shutil.which("valgrind") is None:
-        raise RuntimeError("valgrind not found on PATH: this measurement runs Blender under callgrind")
     unknown = [case for case in cases if case not in CASES]
     if unknown:
         raise ValueError(f"--cases: {', '.join(unknown)} unknown; allowed are {', '.join(CASES)}")
+    if shutil.which("valgrind") is None:
+        raise RuntimeError("valgrind not found on PATH: this measurement runs Blender under callgrind")
     with tempfile.TemporaryDirectory(prefix="bumpkit-callgrind-") as folder:
         folder = Path(keep or folder)
         folder.mkdir(parents=True, exist_ok=True)
         labels_path = folder / "labels.json"
+        labels_path.unlink(missing_ok=True)  # a kept folder's labels of an earlier run
         command = ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
                    f"--callgrind-out-file={folder}/callgrind.out",
                    sys.executable, "-m", f"{__package__}.instructions", "--child", str(labels_path),
@@ -169,7 +171,11 @@ def main(argv=None):
     if args.child:
         _child(cases, args.resolution, args.child)
         return 0
-    per_sample = measure(cases, args.resolution, args.keep)
+    try:
+        per_sample = measure(cases, args.resolution, args.keep)
+    except (ValueError, RuntimeError) as error:
+        print(error, file=sys.stderr)
+        return 2
     base = per_sample.get("principled")
     for case, value in per_sample.items():
         excess = f"  {value - base:+9.0f} above a plain Principled" if base is not None else ""
