@@ -53,11 +53,12 @@ def test_metrics_count_label_changes_and_nan():
 
 
 @pytest.mark.slow
-def test_instruction_cases_cut_the_walls_cycles_tree_where_they_say():
+def test_instruction_cases_cut_the_walls_cycles_tree_where_they_say(addon, monkeypatch):
     """The callgrind measure's cases (``bench.instructions``) build the sidebar wall's Cycles tree
     cut at the named place; an unknown case is refused by name."""
     from bumpkit.addon.bench import cost, instructions
 
+    monkeypatch.setattr(cost, "_registered", [True])  # the fixture registered the add-on
     plane = cost._scene((8, 8))
     built = {case: instructions.build(case, plane) for case in instructions.CASES}
 
