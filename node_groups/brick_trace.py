@@ -16,7 +16,7 @@ from ..addon.core import brick_trace as core
 from ..addon.core import pom as pom_core
 from . import pom
 from .brick import cells, cells_of_tile, mortar_shares, random_slopes, slope_noise
-from .graph import Graph, Technique, add_param
+from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param
 from .idioms import select, signed_bitangent
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
@@ -230,7 +230,7 @@ def _exact_normal(g, walked, p, depth, cx, cy, frame):
 
 
 def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
-          stops=()):
+          stops=(), repeat_zone=False):
     """Fill ``tree`` with the exact tracer of the brick ``values`` (brick keywords; Bevel 0);
     ``height``: the brick's height group (the soft self-shadow reads it).
 
@@ -239,7 +239,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     hit), "UV k", "Normal k" and, with ``shadow_steps``, "Shadow k", so that a shader can stop
     reading stages once the ray has hit (EEVEE and Cycles drop the nodes of unused outputs);
     stops 0 and 1 are the shortcuts of :func:`_entry_piece` (the hit in the first or the second
-    piece, before any stage), with "ID k" and "Mask k" of the hit piece besides."""
+    piece, before any stage), with "ID k" and "Mask k" of the hit piece besides. ``repeat_zone``
+    (Blender 5.0+): the self-shadow samples as a Repeat Zone (``pom.zone_shadows``)."""
     core.check_exact(values or {})
     p_all = {**brick_core.DEFAULTS, **(values or {})}
     from .graph import add_socket
@@ -267,6 +268,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         add_socket(tree, name, "OUTPUT", kind, description=description)
 
     g = Graph(tree)
+    if pom.check_repeat_zone(repeat_zone):
+        pom.zone_shadows(g)
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
     t, b_, n, view = _tangent_frame(g, uv_map)
     z = g.max(g.dot(view, n), pom_core.Z_MIN)  # pom._parallax of the tangent-space view, read from the dots
@@ -377,9 +380,9 @@ def _stop_outputs(k, shadow_steps):
 
 
 def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_steps=0, uv_map="UVMap", values=None,
-           stops=()):
+           stops=(), repeat_zone=False):
     """The exact tracer group ``name`` for the brick ``values`` (reused when unchanged);
-    ``stops`` as :func:`build`."""
+    ``stops`` and ``repeat_zone`` as :func:`build`."""
     core.check_exact(values or {})
     if not (isinstance(cell_steps, int) and not isinstance(cell_steps, bool)
             and core.CELL_STEPS.min <= cell_steps <= core.CELL_STEPS.max):
@@ -388,7 +391,8 @@ def ensure(height, *, name=None, cell_steps=core.CELL_STEPS.default, shadow_step
     from .brick import _values
 
     options = dict(height=height.name, cell_steps=cell_steps, shadow_steps=shadow_steps, uv_map=uv_map,
-                   values=_values(values or {}), **({"stops": list(stops)} if stops else {}))
+                   values=_values(values or {}), **({"stops": list(stops)} if stops else {}),
+                   **({REPEAT_ZONE_OPTION: True} if pom.check_repeat_zone(repeat_zone) else {}))
     return TECHNIQUE.ensure(options, lambda tree: build(tree, height, cell_steps=cell_steps, shadow_steps=shadow_steps,
-                                                         uv_map=uv_map, values=values, stops=stops),
-                            name)
+                                                         uv_map=uv_map, values=values, stops=stops,
+                                                         repeat_zone=repeat_zone), name)

@@ -54,7 +54,7 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
                      brick_roughness=BRICK_ROUGHNESS.default, mortar_roughness=MORTAR_ROUGHNESS.default,
                      normal_scheme=4, texel=TEXEL.default, uv_map="UVMap", aovs=False, height_source=None,
                      dspatch=None, light=None, bake_size=0, camera_rays_only=False, search="linear", tracing="steps",
-                     cell_steps=None, early_out=True, **brick_values):
+                     cell_steps=None, early_out=True, repeat_zone=False, **brick_values):
     """Fill ``material``'s node tree; its node groups are named after the material.
 
     ``brick_values``: keywords of ``addon.core.brick.brick_field``; ``depth`` (UV units),
@@ -83,7 +83,8 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
     ``compat.cycles_early_out`` allows it): Cycles renders a tree of
     Mix Shaders that stops after the stage where the ray hits (see :func:`_early_out`), EEVEE the
     one chain of all stages (each engine has its own Material Output); ``False``: one chain for
-    both.
+    both. ``repeat_zone`` (Blender 5.0+; not with the cone search): the linear search's stages and
+    the self-shadow samples as Repeat Zones (``pom.build``; the exact tracer's shadow samples).
     """
     for param, value in ((DEPTH, depth), (BRICK_ROUGHNESS, brick_roughness), (MORTAR_ROUGHNESS, mortar_roughness),
                          (TEXEL, texel)):
@@ -147,13 +148,14 @@ def build_brick_wall(material, *, depth=DEPTH.default, min_steps=8, max_steps=32
         stops = early_out_stops(steps, camera_rays_only) if early_out else ()
         tracer = ensure_exact_group(height, name=f"{name} Tracing", cell_steps=steps,
                                     shadow_steps=shadow_steps if self_shadow else 0, uv_map=uv_map,
-                                    values=brick_values, stops=stops)
+                                    values=brick_values, stops=stops, repeat_zone=repeat_zone)
     else:
         early_out = early_out and compat.cycles_early_out(tracer_kind, max_steps, shadow_steps if self_shadow else 0)
         stops = steps_early_out_stops(max_steps, camera_rays_only) if early_out else ()
         tracer = ensure_pom_group(height, name=f"{name} Tracing", max_steps=max_steps, refinement=refinement,
                                   refine_steps=refine_steps, shadow_steps=shadow_steps if self_shadow else 0,
-                                  normal_scheme=normal_scheme, uv_map=uv_map, search=search, stops=stops)
+                                  normal_scheme=normal_scheme, uv_map=uv_map, search=search, stops=stops,
+                                  repeat_zone=repeat_zone)
 
     tree = material.node_tree
     tree.nodes.clear()

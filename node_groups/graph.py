@@ -96,7 +96,7 @@ class Graph:
         self._group_in = next((n for n in tree.nodes if n.bl_idname == "NodeGroupInput"), None)
         self._group_out = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
         # the step groups (by name) whose repeats are one Repeat Zone each instead of unrolled
-        # groups: Blender 5.0+ only (compat.shader_repeat_zones)
+        # groups, here and in the groups this graph calls: Blender 5.0+ only (compat.shader_repeat_zones)
         self.zone_loops = set()
 
     # placement ----------------------------------------------------------------------------
@@ -209,10 +209,12 @@ class Graph:
         and returns a dict of outputs. ``inputs`` maps names to S or numbers (a number sets the
         socket, so calls with different constants share the group). ``name`` and ``options``
         (JSON-able: everything ``body`` depends on besides its inputs) name the group and decide
-        when it is reused.
+        when it is reused. The group's repeats are zones where this graph's are (``zone_loops``,
+        part of its signature then).
         """
         kinds = {key: _socket_type(value) for key, value in inputs.items()}
-        node = self.node("ShaderNodeGroup", inputs, node_tree=_function_group(name, options, body, kinds))
+        group = _function_group(name, options, body, kinds, zone_loops=self.zone_loops)
+        node = self.node("ShaderNodeGroup", inputs, node_tree=group)
         return self._outputs(node)
 
     def repeat(self, times, name, options, body, state, shared):
@@ -527,8 +529,10 @@ def _read_saved_as_dots(tree):
     return True
 
 
-# The option of a group whose repeats are Repeat Zones (pom.ensure's repeat_zone, Blender 5.0+).
+# The option of a group whose repeats are Repeat Zones (pom.ensure's repeat_zone, Blender 5.0+),
+# and the signature entry of a group of Graph.call built in a graph with zones (its zone_loops).
 REPEAT_ZONE_OPTION = "repeat_zone"
+ZONE_LOOPS_SIGNATURE = "zone_loops"
 
 
 def unroll_saved_repeat_zones():
@@ -552,6 +556,7 @@ def unroll_saved_repeat_zones():
             graph._unroll_zone(node)
         options = json.loads(tree["bumpkit_options"])
         options.pop(REPEAT_ZONE_OPTION, None)
+        options.pop(ZONE_LOOPS_SIGNATURE, None)
         tree["bumpkit_options"] = json.dumps(options, sort_keys=True)
         changed.append(tree)
     return changed
@@ -666,16 +671,19 @@ def _powers_of_two(number):
     return [1 << bit for bit in range(number.bit_length()) if number >> bit & 1]
 
 
-def _function_group(name, options, body, kinds):
-    """The group of ``body`` with inputs named and typed by ``kinds`` (name → socket type)."""
+def _function_group(name, options, body, kinds, zone_loops=()):
+    """The group of ``body`` with inputs named and typed by ``kinds`` (name → socket type), whose
+    graph calls the step groups named in ``zone_loops`` in Repeat Zones (:attr:`Graph.zone_loops`)."""
     signature = {"options": options, "inputs": list(kinds.items()),
-                 "technique": _techniques_building[-1] if _techniques_building else None}
+                 "technique": _techniques_building[-1] if _techniques_building else None,
+                 **({ZONE_LOOPS_SIGNATURE: sorted(zone_loops)} if zone_loops else {})}
     digest = hashlib.sha1(json.dumps(signature, sort_keys=True).encode()).hexdigest()[:8]
 
     def build(tree):
         for key, socket_type in kinds.items():
             add_socket(tree, key, "INPUT", socket_type)
         g = Graph(tree)
+        g.zone_loops |= set(zone_loops)
         result = body(g, {key: g.input(key) for key in kinds})
         result = {key: g._socket_value(value) for key, value in result.items()}
         for key, value in result.items():

@@ -49,6 +49,7 @@ from .idioms import bitangent_sign, select
 GROUP_NAME = "Bumpkit POM"
 TECHNIQUE = Technique("pom", GROUP_NAME, version=1, parameters=core.PARAMS)
 STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
+SHADOW_SAMPLE_GROUP_NAME = f"{GROUP_NAME} Shadow Sample"  # the self-shadow's samples after the first
 CONE_STAGE_GROUP_NAME = "Bumpkit POM Cone Stage"  # the cone search's stages
 DEPTH_UNITS = ("UV", "SCENE")
 # Closest and Linear only: each has a numpy twin (core.closest_sampler, core.bilinear_sampler)
@@ -537,7 +538,9 @@ def _silhouette_alpha(g, uv_hit):
 def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps, get=None):
     """The shadow factor towards Light Direction: the worst weighted penetration of the light
     ray into the relief over ``shadow_steps`` samples from the hit (core.shadow_weights).
-    ``get(name)``: the tracer's input ``name`` (default ``g.input``)."""
+    ``get(name)``: the tracer's input ``name`` (default ``g.input``). The samples after the first
+    are one step group (``SHADOW_SAMPLE_GROUP_NAME``) that counts its sample j, repeated: unrolled
+    groups, or a Repeat Zone where ``g`` zones it (:func:`zone_shadows`)."""
     t, b, n = frame
     get = get or g.input
     source, clamp_uv = reads.source, reads.clamp_uv
@@ -551,19 +554,18 @@ def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps, get=No
         up = v["rise"] * v["fraction"]
         return (sample(sg.vmath("MULTIPLY_ADD", v["q"], up, v["uv_hit"])) - (v["hit"] + up)) * v["sharp"] * v["weight"]
 
-    def deeper(sg, v):
-        return {"worst": sg.max(v["worst"], blocker(sg, _sampler(sg, source, clamp_uv), v))}
+    def deeper(sg, state, v):  # sample j ≥ 2: its fraction j/S and weight (S - j + 1)/S from j, exact
+        j, steps = state["j"], v["steps"]
+        constants = {"fraction": sg.math("DIVIDE", j, steps), "weight": sg.math("DIVIDE", v["steps_after"] - j, steps)}
+        worst = sg.max(state["worst"], blocker(sg, _sampler(sg, source, clamp_uv), {**v, **constants}))
+        return {"worst": worst, "j": j + 1.0}
 
-    def march(sg, along):  # samples differ only in constants: one group called per sample
-        worst = None
-        for j, weight in enumerate(core.shadow_weights(shadow_steps), start=1):
-            constants = {"fraction": float(j / shadow_steps), "weight": float(weight)}
-            if worst is None:
-                worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **constants})
-            else:
-                worst = sg.call(f"{GROUP_NAME} Shadow Sample", reads.options, deeper,
-                                {"worst": worst, **along, **constants})["worst"]
-        return {"worst": worst}
+    def march(sg, along):  # the first sample, then one step group repeated (a zone with repeat_zone)
+        first = {"fraction": float(1 / shadow_steps), "weight": float(core.shadow_weights(shadow_steps)[0])}
+        worst = blocker(sg, _sampler(sg, source, clamp_uv), {**along, **first})
+        counts = {"steps": float(shadow_steps), "steps_after": float(shadow_steps + 1)}
+        return {"worst": sg.repeat(shadow_steps - 1, SHADOW_SAMPLE_GROUP_NAME, reads.options, deeper,
+                                   state={"worst": worst, "j": 2.0}, shared={**along, **counts})["worst"]}
 
     along = {"q": q, "uv_hit": uv_hit, "hit": hit, "rise": rise, "sharp": sharp}
     worst = g.call(f"{GROUP_NAME} Shadow", {"shadow_steps": shadow_steps, **reads.options}, march, along)["worst"]
@@ -660,6 +662,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
     g = Graph(tree)
     if repeat_zone:
         g.zone_loops.add(STAGE_GROUP_NAME)
+        zone_shadows(g)
     uv0, depth, ref = g.input("UV"), g.input(core.DEPTH.name), g.input(core.REFERENCE.name)
 
     # the view ray in tangent space and its parallax p (UV per unit of height)
@@ -832,6 +835,13 @@ def use_repeat_zone(search="linear"):
     from ..addon import compat
 
     return search == "linear" and compat.shader_repeat_zones()
+
+
+def zone_shadows(g):
+    """Build the self-shadow samples of the tracer graph ``g`` (and the groups it calls) as one
+    Repeat Zone (Blender 5.0+): the sample step counts j as a zone item, so its fraction and weight
+    are those of the unrolled samples, bit for bit."""
+    g.zone_loops.add(SHADOW_SAMPLE_GROUP_NAME)
 
 
 def check_repeat_zone(repeat_zone, search="linear"):

@@ -5,6 +5,7 @@ procedural brick's parameters, the tracer's and the wall's own."""
 from dataclasses import replace
 
 from ...node_groups import brick_wall as wall
+from ...node_groups.pom import use_repeat_zone
 from ..core import brick as brick_core
 from ..core import pom as pom_core
 from ..core.params import Param
@@ -76,6 +77,7 @@ def _shown(values):
 def _build(material, values, backend, light):
     brick = brick_core.keyword_values(values)
     kind, shadow_steps, note = tracing(values)
+    search = values[SEARCH.name] if values[HEIGHT.name] != "PROCEDURAL" else "linear"
     wall.build_brick_wall(
         material, depth=values[wall.DEPTH.name],
         min_steps=min(int(values[MIN_STEPS.name]), int(values[MAX_STEPS.name])),
@@ -84,7 +86,7 @@ def _build(material, values, backend, light):
         texel=values[wall.TEXEL.name], light=light,
         bake_size=0 if values[HEIGHT.name] == "PROCEDURAL" else int(values[HEIGHT.name]),
         camera_rays_only=bool(values[CAMERA_RAYS_ONLY.name]), uv_map="",  # "": the object's active UV map
-        search=values[SEARCH.name] if values[HEIGHT.name] != "PROCEDURAL" else "linear", tracing=kind, **brick)
+        search=search, tracing=kind, repeat_zone=use_repeat_zone(search), **brick)
     material["bumpkit_note"] = note
 
 
