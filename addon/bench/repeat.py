@@ -1,11 +1,15 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The linear search as a Repeat Zone against its unrolled stages (``bumpkit bench repeat``).
+"""Repeat Zones against the unrolled stages and samples (``bumpkit bench repeat``).
 
-The POM group of ``bench build`` (secant refinement, 4-neighbour normals, the demo height) at
-``STEPS`` stages, built both ways (``pom.ensure(repeat_zone=…)``, Blender 5.0+), one row each:
+Each case of ``CASES``, built both ways (Blender 5.0+), one row each: "linear search", the POM
+group of ``bench build`` (secant refinement, 4-neighbour normals, the demo height) at its steps
+(``pom.ensure(repeat_zone=…)``); "shadows", the same with self-shadow samples, whose factor
+darkens the base colour; "brick wall heaviest", the sidebar's brick wall at ``BRICK_HEAVY``
+(``bench cost``'s heaviest, applied as the sidebar does; "unrolled" as it builds before 5.0):
 
 - ``seconds``: the build from nothing (the demo height kept), ``rebuild_seconds`` the build after
-  Max Steps changed from half the count; medians of ``BUILDS``;
+  Max Steps changed from half the count; medians of ``BUILDS`` (the brick wall: the apply from a
+  new file, no rebuild);
 - ``nodes`` (what a render compiles: Cycles unrolls the zone) and ``built_nodes`` (stored);
 - ``cycles_seconds`` and ``cycles_cpu_seconds``: Cycles CPU, a plane at 50° under a sun, the
   traced UV as base colour and the traced normal, ``RESOLUTION`` px at ``SAMPLES`` samples, best
@@ -17,11 +21,15 @@ The POM group of ``bench build`` (secant refinement, 4-neighbour normals, the de
   (``MESA_SHADER_CACHE_DISABLE``), after the engine rendered a trivial material: mostly the
   shader's compilation; every case a new material in one process.
 
+Rebuild rows (``REBUILDS``, ``bench build``'s generator rows): the sidebar's rebuild after one
+option change, unrolled and with zones.
+
 Each Blender runs in processes of its own: this one's Python, then those listed in the
 environment variable ``BUMPKIT_REPEAT_PYTHONS`` (interpreters with another bpy, separated by the
 path separator), so one report holds 5.0 and 5.3 side by side.
 """
 
+import contextlib
 import json
 import os
 import subprocess
@@ -31,8 +39,17 @@ from . import figure, markdown_table
 
 ERROR_METRIC = "built_nodes"
 RESOLUTION = (256, 256)
-STEPS = (32, 64, 128)
-QUICK_STEPS = (16,)
+BRICK = "brick wall heaviest"
+BRICK_HEAVY = {"Tracing": "STEPS", "Max Steps": 64, "Min Steps": 16, "Shadow Steps": 12}  # bench cost's
+# (variant, Max Steps, shadow steps): the search alone, with self-shadow, the heaviest brick wall
+CASES = (("linear search", 32, 0), ("linear search", 64, 0), ("linear search", 128, 0),
+         ("shadows", 32, 16), ("shadows", 32, 64), (BRICK, 64, 12))
+QUICK_CASES = (("linear search", 16, 0), ("shadows", 16, 8), (BRICK, 16, 4))
+# (generator, option, new value, settings before), as bench build's generator rows
+REBUILDS = (("brick_wall", "Shadow Steps", 64, {}),
+            ("brick_wall", "Shadow Steps", 12, {key: BRICK_HEAVY[key] for key in ("Tracing", "Max Steps", "Min Steps")}),
+            ("parallax", "Shadows", True, {}))
+QUICK_REBUILDS = REBUILDS[:1]
 LAYOUTS = ("unrolled", "zone")
 SAMPLES = 4
 RENDERS = 3
@@ -40,6 +57,7 @@ BUILDS = 3
 COMPILE_RESOLUTION = (8, 8)
 EEVEE_RESOLUTION = (64, 64)
 VIEW_DEG = 50.0
+LIGHT = (0.3, 0.4, -0.85)  # the sun's direction
 PYTHONS_VARIABLE = "BUMPKIT_REPEAT_PYTHONS"
 
 
@@ -54,73 +72,142 @@ def _scene(resolution):
 
     render.reset()
     plane = render.uv_plane(2.0, name="Plane")
-    render.sun((0.3, 0.4, -0.85), strength=3.0)
+    render.sun(LIGHT, strength=3.0)
     render.world_color((0.05, 0.06, 0.08))
     render.camera_perspective(VIEW_DEG, distance=3.2, fov_deg=40.0)
     render.configure(engine="cycles", samples=SAMPLES, resolution=resolution)
     return plane
 
 
-def _material(group, name):
-    """Principled BSDF with the traced UV as base colour and the traced normal."""
+def _key(case, layout):
+    variant, steps, shadow_steps = case
+    return f"{variant} {steps} {shadow_steps} {layout}"
+
+
+@contextlib.contextmanager
+def _as_built(layout):
+    """A context in which the sidebar builds ``layout``: "unrolled" as Blender before 5.0 does."""
+    from ...addon import compat
+
+    zones = compat.shader_repeat_zones
+    if layout == "unrolled":
+        compat.shader_repeat_zones = lambda: False
+    try:
+        yield
+    finally:
+        compat.shader_repeat_zones = zones
+
+
+def _brick_material(case, layout, plane):
+    """The sidebar's brick wall of ``case`` (a new material) on ``plane``, built as ``layout``."""
+    from .. import generators as gen
+
+    _, steps, shadow_steps = case
+    values = {**BRICK_HEAVY, "Max Steps": steps, "Min Steps": min(steps, BRICK_HEAVY["Min Steps"]),
+              "Shadow Steps": shadow_steps}
+    with _as_built(layout):
+        material, problems = gen.apply([plane], "brick_wall", values, backend="NODES", new=True)
+    if problems or material.bumpkit.problem:
+        raise RuntimeError(f"brick wall: {problems or material.bumpkit.problem}")
+    return material
+
+
+def _material(case, layout, plane, name):
+    """The case's material: Principled BSDF with the traced UV (times the shadow factor) as base
+    colour and the traced normal; the brick wall's own material."""
     from ...addon import compat
     from ...node_groups import pom
 
+    if case[0] == BRICK:
+        return _brick_material(case, layout, plane)
     material = compat.new_material(name)
     tree = material.node_tree
     bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
-    tracer = pom.node(tree, group)
+    tracer = pom.node(tree, _group(case, layout, f"POM {name}"))
     tracer.inputs["Depth"].default_value = 0.08
-    tree.links.new(tracer.outputs["UV"], bsdf.inputs["Base Color"])
+    color = tracer.outputs["UV"]
+    if case[2]:
+        tracer.inputs["Light Direction"].default_value = tuple(-x for x in LIGHT)
+        shade = tree.nodes.new("ShaderNodeVectorMath")
+        shade.operation = "SCALE"
+        tree.links.new(color, shade.inputs[0])
+        tree.links.new(tracer.outputs["Shadow"], shade.inputs["Scale"])
+        color = shade.outputs["Vector"]
+    tree.links.new(color, bsdf.inputs["Base Color"])
     tree.links.new(tracer.outputs["Normal"], bsdf.inputs["Normal"])
     return material
 
 
-def _group(steps, layout, name=None):
+def _group(case, layout, name=None, steps=None):
     from ...node_groups import pom
 
-    return pom.ensure(pom.demo_height_group(), name=name, max_steps=steps, repeat_zone=layout == "zone",
-                      **_options())
+    _, max_steps, shadow_steps = case
+    return pom.ensure(pom.demo_height_group(), name=name, max_steps=steps or max_steps, shadow_steps=shadow_steps,
+                      repeat_zone=layout == "zone", **_options())
 
 
-def _build_figures(steps, layout):
+def _build_figures(case, layout):
     """Cold build and rebuild seconds (medians), nodes compiled and stored."""
     import time
 
     import bpy
 
+    from .. import render
     from ...node_groups import pom
     from .build import _median, node_figures
 
+    if case[0] == BRICK:
+        render.reset()
+        plane = render.uv_plane(2.0)
+        start = time.perf_counter()
+        material = _brick_material(case, layout, plane)
+        seconds = time.perf_counter() - start
+        nodes, built = node_figures(material.node_tree)
+        render.reset()
+        return {"nodes": nodes, "built_nodes": built}, seconds
     keep = {pom.demo_height_group().name}
     cold, warm = [], []
     for _ in range(BUILDS):
         for group in [g for g in bpy.data.node_groups if g.name not in keep]:
             bpy.data.node_groups.remove(group)
         start = time.perf_counter()
-        group = _group(steps, layout)
+        group = _group(case, layout)
         cold.append(time.perf_counter() - start)
-        _group(max(1, steps // 2), layout)
+        _group(case, layout, steps=max(1, case[1] // 2))
         start = time.perf_counter()
-        group = _group(steps, layout)
+        group = _group(case, layout)
         warm.append(time.perf_counter() - start)
     nodes, built = node_figures(group, skip=keep)
     return {"nodes": nodes, "built_nodes": built, "rebuild_seconds": _median(warm)}, _median(cold)
 
 
-def cycles_worker(steps_list):
-    """Build and Cycles figures of every step count and layout: {"steps layout": (metrics, seconds)}."""
+def rebuild_worker(changes):
+    """``bench build``'s generator rows of ``changes`` built as each layout: {"i layout": seconds}."""
+    from .build import generator_rows
+
+    results = {}
+    for layout in LAYOUTS:
+        with _as_built(layout):
+            for i, r in enumerate(generator_rows(changes, repeat=BUILDS)):
+                results[f"{i} {layout}"] = r["seconds"]
+    return results
+
+
+def cycles_worker(cases):
+    """Build and Cycles figures of every case and layout: {key: (metrics, seconds)}."""
     import time
 
+    import bumpkit
     import numpy as np
 
     from .. import render
 
     results = {}
-    for steps in steps_list:
-        built = {layout: _build_figures(steps, layout) for layout in LAYOUTS}
+    bumpkit.register()  # the sidebar's materials
+    for case in map(tuple, cases):
+        built = {layout: _build_figures(case, layout) for layout in LAYOUTS}
         plane = _scene(RESOLUTION)
-        materials = {layout: _material(_group(steps, layout, f"POM {layout}"), layout) for layout in LAYOUTS}
+        materials = {layout: _material(case, layout, plane, layout) for layout in LAYOUTS}
         (walls, cpus, compiles), images = ({layout: [] for layout in LAYOUTS} for _ in range(3)), {}
 
         def once(layout, resolution, samples):
@@ -150,53 +237,61 @@ def cycles_worker(steps_list):
                 metrics.update(cycles_ratio=wall / unrolled[0], cycles_cpu_ratio=cpu / unrolled[1],
                                cycles_compile_ratio=compile_seconds / unrolled[2],
                                image_difference=float(np.abs(images["zone"] - images["unrolled"]).max()))
-            results[f"{steps} {layout}"] = (metrics, seconds)
+            results[_key(case, layout)] = (metrics, seconds)
+    bumpkit.unregister()
     return results
 
 
-def eevee_worker(steps_list):
-    """EEVEE's first render of every step count and layout after a trivial material: {"steps layout": seconds}."""
+def eevee_worker(cases):
+    """EEVEE's first render of every case and layout after a trivial material: {key: seconds}."""
     import time
+
+    import bumpkit
 
     from .. import render
 
     from ...addon import compat
 
+    bumpkit.register()
     plane = _scene(EEVEE_RESOLUTION)
     warm = compat.new_material("Warm-up")
     plane.data.materials.append(warm)
     render.render(engine="eevee", resolution=EEVEE_RESOLUTION, samples=1, exact=False)
     seconds = {}
-    for steps in steps_list:
+    for case in map(tuple, cases):
         for layout in reversed(LAYOUTS):
-            material = _material(_group(steps, layout, f"POM {steps} {layout}"), f"{steps} {layout}")
+            plane.data.materials.clear()
+            material = _material(case, layout, plane, _key(case, layout))
             plane.data.materials.clear()
             plane.data.materials.append(material)
             start = time.perf_counter()
             render.render(engine="eevee", resolution=EEVEE_RESOLUTION, samples=1, exact=False)
-            seconds[f"{steps} {layout}"] = time.perf_counter() - start
-            print(f"repeat: {steps} {layout} (eevee) {seconds[f'{steps} {layout}']:.2f} s", file=sys.stderr,
+            seconds[_key(case, layout)] = time.perf_counter() - start
+            print(f"repeat: {_key(case, layout)} (eevee) {seconds[_key(case, layout)]:.2f} s", file=sys.stderr,
                   flush=True)
+    bumpkit.unregister()
     return seconds
 
 
+WORKERS = {"cycles": cycles_worker, "eevee": eevee_worker, "rebuild": rebuild_worker}
+
+
 def worker_main():
-    """Entry of a worker process: argv[1] is JSON {"engine", "steps"}."""
+    """Entry of a worker process: argv[1] is JSON {"engine", "jobs"}."""
     import bpy
 
     job = json.loads(sys.argv[1])
-    worker = eevee_worker if job["engine"] == "eevee" else cycles_worker
-    result = {"blender": bpy.app.version_string, "results": worker(job["steps"])}
+    result = {"blender": bpy.app.version_string, "results": WORKERS[job["engine"]](job["jobs"])}
     print("BUMPKIT_REPEAT " + json.dumps(result), flush=True)
 
 
-def run_worker(python, engine, steps_list, timeout=7200):
+def run_worker(python, engine, jobs, timeout=7200):
     from ..render.batch import _BOOT
 
     env = dict(os.environ, EGL_PLATFORM="surfaceless", MESA_SHADER_CACHE_DISABLE="true")
     code = _BOOT + "from bumpkit.addon.bench.repeat import worker_main\nworker_main()\n" \
         "from bumpkit.addon.compat import exit_bpy_module\nexit_bpy_module(0)\n"
-    done = subprocess.run([python, "-c", code, json.dumps({"engine": engine, "steps": list(steps_list)})],
+    done = subprocess.run([python, "-c", code, json.dumps({"engine": engine, "jobs": list(jobs)})],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, timeout=timeout)
     for line in done.stdout.splitlines():
         if line.startswith("BUMPKIT_REPEAT "):
@@ -214,42 +309,70 @@ def pythons():
 def rows(quick):
     from . import row
 
-    steps_list = QUICK_STEPS if quick else STEPS
+    cases, changes = (QUICK_CASES, QUICK_REBUILDS) if quick else (CASES, REBUILDS)
     for python in pythons():
-        cycles = run_worker(python, "cycles", steps_list)
-        eevee = run_worker(python, "eevee", steps_list)
-        for steps in steps_list:
+        cycles = run_worker(python, "cycles", cases)
+        eevee = run_worker(python, "eevee", cases)
+        rebuilds = run_worker(python, "rebuild", changes)
+        for case in cases:
+            variant, steps, shadow_steps = case
             for layout in LAYOUTS:
-                key = f"{steps} {layout}"
-                metrics, seconds = cycles["results"][key]
-                metrics = {**metrics, "eevee_seconds": eevee["results"][key]}
+                metrics, seconds = cycles["results"][_key(case, layout)]
+                metrics = {**metrics, "eevee_seconds": eevee["results"][_key(case, layout)]}
                 if layout == "zone":
-                    metrics["eevee_ratio"] = eevee["results"][key] / eevee["results"][f"{steps} unrolled"]
-                yield row("nodes", f"linear search {layout}", {"blender": cycles["blender"], "steps": steps,
-                                                               **_options()}, metrics, seconds)
+                    metrics["eevee_ratio"] = metrics["eevee_seconds"] / eevee["results"][_key(case, "unrolled")]
+                options = BRICK_HEAVY if variant == BRICK else _options()
+                yield row("nodes", f"{variant} {layout}", {"blender": cycles["blender"], "steps": steps,
+                                                           "shadow_steps": shadow_steps, **options}, metrics, seconds)
+        for i, (key, option, value, before) in enumerate(changes):
+            for layout in LAYOUTS:
+                seconds = rebuilds["results"][f"{i} {layout}"]
+                ratio = {"rebuild_ratio": seconds / rebuilds["results"][f"{i} unrolled"]} if layout == "zone" else {}
+                yield row("nodes", f"rebuild {layout}", {"blender": rebuilds["blender"], "generator": key,
+                                                         "option": option, "value": value, "settings": before},
+                          ratio, seconds)
+
+
+def _layout_rows(report):
+    return [r for r in report["rows"] if not r["variant"].startswith("rebuild")]
 
 
 def readme_tables(report):
-    """{"layouts": the zone against the unrolled stages, per Blender and step count}."""
+    """{"layouts": the zones against the unrolled stages and samples, per Blender and case;
+    "rebuilds": the sidebar's rebuilds after an option change, both ways}."""
+    from .build import _change
+
     lines = []
-    for r in report["rows"]:
+    for r in _layout_rows(report):
         m, p = r["metrics"], r["params"]
         zone = r["variant"].endswith("zone")
 
         def ratio(name):
             return f" ({m[name]:.2f}×)" if zone else ""
 
-        lines.append([p["blender"], str(p["steps"]), "zone" if zone else "unrolled",
-                      f'{figure(r["seconds"])} / {figure(m["rebuild_seconds"])}', str(m["built_nodes"]),
+        rebuild = f' / {figure(m["rebuild_seconds"])}' if "rebuild_seconds" in m else ""
+        lines.append([p["blender"], r["variant"].rsplit(" ", 1)[0], str(p["steps"]), str(p.get("shadow_steps", 0)),
+                      "zone" if zone else "unrolled", f'{figure(r["seconds"])}{rebuild}', str(m["built_nodes"]),
                       str(m["nodes"]), f'{figure(m["cycles_seconds"])}{ratio("cycles_ratio")}',
                       f'{figure(m["cycles_cpu_seconds"])}{ratio("cycles_cpu_ratio")}',
                       f'{figure(m["cycles_compile_seconds"])}{ratio("cycles_compile_ratio")}',
                       f'{figure(m["eevee_seconds"])}{ratio("eevee_ratio")}',
                       figure(m["image_difference"]) if zone else "–"])
-    header = ["Blender", "steps", "stages", "build / rebuild s", "nodes stored", "nodes compiled",
-              f"Cycles {RESOLUTION[0]}² s", "Cycles CPU s", f"Cycles {COMPILE_RESOLUTION[0]}² s",
+    header = ["Blender", "case", "steps", "shadow steps", "built", "build / rebuild s", "nodes stored",
+              "nodes compiled", f"Cycles {RESOLUTION[0]}² s", "Cycles CPU s", f"Cycles {COMPILE_RESOLUTION[0]}² s",
               "EEVEE first render s", "image difference"]
-    return {"layouts": markdown_table(header, lines)}
+    rebuilds = {}
+    for r in report["rows"]:
+        if r["variant"].startswith("rebuild"):
+            p = r["params"]
+            change = _change({"variant": p["generator"].replace("_", " "),
+                              "params": {**p, "from": 0 if p["option"] == "Shadow Steps" else False}})
+            rebuilds.setdefault((p["blender"], change), {})[r["variant"].split()[-1]] = r
+    rebuild_lines = [[blender, change, figure(both["unrolled"]["seconds"]),
+                      f'{figure(both["zone"]["seconds"])} ({both["zone"]["metrics"]["rebuild_ratio"]:.2f}×)']
+                     for (blender, change), both in rebuilds.items()]
+    return {"layouts": markdown_table(header, lines),
+            "rebuilds": markdown_table(["Blender", "rebuild", "unrolled s", "zones s"], rebuild_lines)}
 
 
 def plot(report, png):
@@ -266,8 +389,9 @@ def plot(report, png):
 
     figure, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
     lines = {}
-    for r in report["rows"]:
-        lines.setdefault((r["params"]["blender"], r["variant"]), []).append(r)
+    for r in _layout_rows(report):
+        if r["variant"].startswith("linear search"):  # the step counts' lines
+            lines.setdefault((r["params"]["blender"], r["variant"]), []).append(r)
     for (blender, variant), rows_ in sorted(lines.items()):
         steps = [r["params"]["steps"] for r in rows_]
         style = "-o" if variant.endswith("zone") else "--s"
