@@ -47,7 +47,7 @@ from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param, add_socket, 
 from .idioms import bitangent_sign, select
 
 GROUP_NAME = "Bumpkit POM"
-TECHNIQUE = Technique("pom", GROUP_NAME, version=1, parameters=core.PARAMS)
+TECHNIQUE = Technique("pom", GROUP_NAME, version=2, parameters=core.PARAMS)
 STAGE_GROUP_NAME = "Bumpkit POM Stage"  # the linear search's stages, shared by every tracer (Graph.repeat)
 SHADOW_SAMPLE_GROUP_NAME = f"{GROUP_NAME} Shadow Sample"  # the self-shadow's samples after the first
 CONE_STAGE_GROUP_NAME = "Bumpkit POM Cone Stage"  # the cone search's stages
