@@ -635,7 +635,8 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 
     ``repeat_zone`` (Blender 5.0+, the linear search): the linear search's stages (each run of
     them between stops) as one Repeat Zone around one call of the stage group instead of the
-    unrolled groups; the same image (Cycles unrolls the zone), measured in docs/tracing.md.
+    unrolled groups, and the self-shadow samples after the first as one more (:func:`zone_shadows`);
+    the same image (Cycles unrolls the zone), measured in docs/tracing.md.
 
     ``stops`` (rising stage numbers below ``max_steps``; frozen spare stages, either search):
     besides the outputs after the last stage, "Go k" (1 while the ray has not hit after stage k)
@@ -827,8 +828,8 @@ def early_out_shader(g, trace, stops, shade, last):
 
 
 def use_repeat_zone(search="linear"):
-    """Whether the sidebar's tracers run the linear search in Repeat Zones: wherever Blender has
-    them (5.0+). EEVEE compiles the zone as one loop, so its first render stays near its 32-step
+    """Whether the sidebar's tracers run the linear search and the self-shadow samples in Repeat
+    Zones: wherever Blender has them (5.0+). EEVEE compiles the zone as one loop, so its first render stays near its 32-step
     time at any step count (128 steps: a fifth of the unrolled stages' time on 5.3, a ninth on
     5.0); Cycles unrolls the zone into the unrolled stages' nodes, so its renders are the same
     (``bench repeat``, docs/tracing.md)."""

@@ -2,7 +2,7 @@
 """The linear search as a Repeat Zone (``pom.ensure(repeat_zone=True)``, Blender 5.0+): the image
 of the unrolled stages in either engine (those are golden-tested against numpy and OSL in
 test_pom_render.py), refused where shader trees have no zones, and unrolled when a file with
-zones is opened there."""
+zones (the self-shadow's too) is opened there."""
 
 import json
 
@@ -14,7 +14,7 @@ from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.node_groups import pom
 from bumpkit.addon.bench.build import node_figures
-from bumpkit.node_groups.graph import REPEAT_ZONE_OPTION, count_nodes
+from bumpkit.node_groups.graph import REPEAT_ZONE_OPTION, ZONE_LOOPS_SIGNATURE, count_nodes
 
 needs_zones = pytest.mark.skipif(not compat.shader_repeat_zones(), reason="shader Repeat Zones need Blender 5.0")
 
@@ -31,12 +31,14 @@ CASES = {
 OUTPUTS = {"h": "Height", "nrm": "Normal", "sh": "Shadow", "al": "Alpha", "uv5": "UV 5"}
 
 
-def _scene(repeat_zone):
-    """Each case's tracer on its own plane, seen in perspective (view angles of about 35° to 80°,
-    so rays take many step counts and hit at many stages): its UV emitted, the rest as AOVs."""
+def tracer_planes(repeat_zone, cases=CASES, outputs=OUTPUTS, *, emitted="UV", light=LIGHT, view_deg=58.0):
+    """Each of ``cases``' tracers (name → ``pom.ensure`` options) on its own plane, seen in
+    perspective (at 58°, view angles of about 35° to 80°, so rays take many step counts and hit at
+    many stages): its output ``emitted`` emitted, ``outputs`` (AOV → output) as AOVs, a missing
+    output as the emitted one."""
     render.reset()
     height = pom.demo_height_group()
-    for index, (name, options) in enumerate(CASES.items()):
+    for index, (name, options) in enumerate(cases.items()):
         plane = render.uv_plane(size=1.0, name=name, location=((index % 2) - 0.5, 0.5 - index // 2, 0.0))
         material, tree, emission = render.emission_material(name, obj=plane)
         group = pom.ensure(height, name=f"POM {name}", repeat_zone=repeat_zone, **options)
@@ -44,32 +46,39 @@ def _scene(repeat_zone):
         node.inputs["Depth"].default_value = 0.08
         node.inputs["Min Steps"].default_value = 3
         if "Light Direction" in node.inputs:
-            node.inputs["Light Direction"].default_value = LIGHT
-        tree.links.new(node.outputs["UV"], emission.inputs["Color"])
-        for aov, output in OUTPUTS.items():
-            render.aov_output(tree, node.outputs[output if output in node.outputs else "UV"], aov)
-    render.camera_perspective(58.0, distance=2.9, fov_deg=40.0)
+            node.inputs["Light Direction"].default_value = light
+        tree.links.new(node.outputs[emitted], emission.inputs["Color"])
+        for aov, output in outputs.items():
+            render.aov_output(tree, node.outputs[output if output in node.outputs else emitted], aov)
+    render.camera_perspective(view_deg, distance=2.9, fov_deg=40.0)
 
 
-def _render(engine, repeat_zone):
-    _scene(repeat_zone)
-    aovs = {aov: "VALUE" if output in ("Height", "Shadow", "Alpha") else "COLOR" for aov, output in OUTPUTS.items()}
+def render_tracers(engine, repeat_zone, outputs=OUTPUTS, **scene):
+    """:func:`tracer_planes` rendered at 96 × 48: {"emitted": the image, AOV: its pass}."""
+    tracer_planes(repeat_zone, outputs=outputs, **scene)
+    aovs = {aov: "VALUE" if output.split()[0] in ("Height", "Shadow", "Alpha") else "COLOR"
+            for aov, output in outputs.items()}
     result = render.render(aovs=aovs, engine=engine, resolution=(96, 48))
-    return {"uv": result.combined, **result.aovs}
+    return {"emitted": result.combined, **result.aovs}
+
+
+def assert_same_images(zoned, unrolled):
+    """Every image of ``zoned`` finite and bit for bit that of ``unrolled``."""
+    for name in unrolled:
+        assert np.isfinite(zoned[name]).all(), name
+        off = zoned[name] != unrolled[name]
+        assert not off.any(), f"{name}: {np.abs(zoned[name] - unrolled[name]).max()} off at {off.sum()} values"
 
 
 @needs_zones
 def test_zone_renders_the_unrolled_image(engine):
     """Every output of every case, bit for bit: Cycles unrolls the zone into the unrolled stages'
     nodes; EEVEE compiles a loop of the same operations."""
-    unrolled = _render(engine, False)
-    zoned = _render(engine, True)
-    covered = unrolled["uv"][..., 3] > 0
+    unrolled = render_tracers(engine, False)
+    zoned = render_tracers(engine, True)
+    covered = unrolled["emitted"][..., 3] > 0
     assert covered.mean() > 0.5
-    for name in unrolled:
-        assert np.isfinite(zoned[name]).all(), name
-        off = zoned[name] != unrolled[name]
-        assert not off.any(), f"{name}: {np.abs(zoned[name] - unrolled[name]).max()} off at {off.sum()} values"
+    assert_same_images(zoned, unrolled)
 
 
 @needs_zones
@@ -125,41 +134,49 @@ def test_sidebar_parallax_zones_its_linear_search_where_blender_has_zones(addon)
     assert sum(n.inputs["Iterations"].default_value for n in starts) == (24 if compat.shader_repeat_zones() else 0)
 
 
-def _parallax(plane):
-    """The sidebar's Parallax material at its defaults on ``plane``; its tracer."""
+def _parallax(plane, values=None):
+    """The sidebar's Parallax material at its defaults (and ``values``) on ``plane``; its tracer."""
     from bumpkit.addon import generators as gen
 
-    material, problems = gen.apply([plane], "parallax", {}, backend="NODES")
+    material, problems = gen.apply([plane], "parallax", values or {}, backend="NODES")
     assert problems == []
     return bpy.data.node_groups[f"Bumpkit POM ({material.name})"]
 
 
-def _parallax_scene():
+def _parallax_scene(values=None):
     render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
-    render.sun((0.3, -0.4, -1.0), strength=3.0)
-    return _parallax(render.uv_plane(size=2.0, name="Plane"))
+    render.sun((0.6, -0.5, -0.4) if values else (0.3, -0.4, -1.0), strength=3.0)  # low: long shadows
+    return _parallax(render.uv_plane(size=2.0, name="Plane"), values)
 
 
-def _zone_nodes():
-    return [n for g in bpy.data.node_groups for n in g.nodes if n.bl_idname.startswith("GeometryNodeRepeat")]
+def _zone_nodes(prefix=""):
+    """The zone nodes of the groups whose name starts with ``prefix``."""
+    return [n for g in bpy.data.node_groups if g.name.startswith(prefix)
+            for n in g.nodes if n.bl_idname.startswith("GeometryNodeRepeat")]
+
+
+SHADOW_GROUP = f"{pom.GROUP_NAME} Shadow "  # the groups of the self-shadow (pom._self_shadow)
 
 
 @needs_zones
 @pytest.mark.parametrize("dots", [False, True], ids=["separate xyz", "dot products"])
-def test_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none(addon, tmp_path, monkeypatch, dots):
-    """A Parallax material saved with zones, opened where shader trees have none (4.5 opens such a
-    file and renders another image, without a word; there Cycles also needs the dot products): the
-    load unrolls each zone into the groups built there, so the image is the unrolled build's bit
-    for bit and the next build reuses every group as loaded."""
+@pytest.mark.parametrize("values", [None, {"Shadows": True, "Max Steps": 16}], ids=["defaults", "shadows"])
+def test_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none(addon, tmp_path, monkeypatch, dots,
+                                                                                  values):
+    """A Parallax material saved with zones (with Shadows, the self-shadow samples' zone too),
+    opened where shader trees have none (4.5 opens such a file and renders another image, without
+    a word; there Cycles also needs the dot products): the load unrolls each zone into the groups
+    built there, so the image is the unrolled build's bit for bit and the next build reuses every
+    group as loaded."""
     monkeypatch.setattr(compat, "shader_repeat_zones", lambda: False)  # as Blender before 5.0 builds
     monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: dots)
-    unrolled_counts = count_nodes(_parallax_scene())
+    unrolled_counts = count_nodes(_parallax_scene(values))
     unrolled_image = render.render(resolution=(16, 16), samples=1).combined
     monkeypatch.setattr(compat, "shader_repeat_zones", lambda: True)  # as this Blender builds
     monkeypatch.setattr(compat, "separate_xyz_holds_unread_outputs", lambda: False)
     render.reset()
-    _parallax_scene()
-    assert _zone_nodes()
+    _parallax_scene(values)
+    assert _zone_nodes() and bool(_zone_nodes(SHADOW_GROUP)) == bool(values)
     path = tmp_path / "zones.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
 
@@ -170,12 +187,14 @@ def test_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none
     (tracer,) = [g for g in bpy.data.node_groups if g.name.startswith("Bumpkit POM (")]
     assert count_nodes(tracer) == unrolled_counts
     assert REPEAT_ZONE_OPTION not in json.loads(tracer["bumpkit_options"])
+    shadows = [json.loads(g["bumpkit_options"]) for g in bpy.data.node_groups if g.name.startswith(SHADOW_GROUP)]
+    assert bool(shadows) == bool(values) and not any(ZONE_LOOPS_SIGNATURE in options for options in shadows)
     stages = [json.loads(g["bumpkit_options"]) for g in bpy.data.node_groups if g.name.startswith(pom.STAGE_GROUP_NAME)]
     repeats = [options for options in stages if "step" in options]  # the groups of 2, 4 … stages
     assert repeats and all(r["step_options"] == bpy.data.node_groups[r["step"]]["bumpkit_options"] for r in repeats)
     pointers = {g.name: g.as_pointer() for g in bpy.data.node_groups}
-    assert _parallax(bpy.data.objects["Plane"]) == tracer  # the same options: every group reused as loaded
+    assert _parallax(bpy.data.objects["Plane"], values) == tracer  # the same options: every group reused as loaded
     assert {g.name: g.as_pointer() for g in bpy.data.node_groups} == pointers
     image = render.render(resolution=(16, 16), samples=1).combined
-    assert image[..., :3].max() > 0.5
+    assert image[..., :3].max() > 0.2
     assert np.array_equal(image, unrolled_image)

@@ -1,23 +1,21 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The self-shadow samples as a Repeat Zone (``pom.zone_shadows``, with ``repeat_zone`` from
-Blender 5.0): the image of the unrolled samples in either engine, the brick wall's tracers zoned
-where the sidebar builds them, and the zones of a saved file unrolled on load where shader trees
-have none; before 5.0 the samples are the repeated groups of the same counting step, and no
-tracer builds a zone."""
+Blender 5.0): the image of the unrolled samples in either engine, and the brick wall's tracers
+zoned where the sidebar builds them (test_pom_repeat_zone.py unrolls them when a saved file is
+opened where shader trees have none); before 5.0 the samples are the repeated groups of the same
+counting step, and no tracer builds a zone."""
 
 import json
 
 import bpy
-import numpy as np
 import pytest
+from test_pom_repeat_zone import SHADOW_GROUP, assert_same_images, needs_zones, render_tracers
 
 from bumpkit import render
 from bumpkit.addon import compat
 from bumpkit.addon.bench.build import node_figures
 from bumpkit.node_groups import pom
-from bumpkit.node_groups.graph import REPEAT_ZONE_OPTION, ZONE_ITERATIONS, count_nodes
-
-needs_zones = pytest.mark.skipif(not compat.shader_repeat_zones(), reason="shader Repeat Zones need Blender 5.0")
+from bumpkit.node_groups.graph import REPEAT_ZONE_OPTION, ZONE_ITERATIONS
 
 LIGHT = (0.8, -0.35, 0.45)  # low: long shadows, so far samples decide many pixels
 # the most samples, two (a zone of one iteration), the shadows of each stop (the hit group), clamped
@@ -36,51 +34,25 @@ def _zones(groups=None):
     return [n for g in groups for n in g.nodes if n.bl_idname == "GeometryNodeRepeatInput"]
 
 
-def _scene(repeat_zone):
-    """Each case's tracer on its own plane, seen in perspective: its shadow emitted (the other
-    outputs as AOVs: the shadow of stops 3 and 7, where there are stops)."""
-    render.reset()
-    height = pom.demo_height_group()
-    for index, (name, options) in enumerate(CASES.items()):
-        plane = render.uv_plane(size=1.0, name=name, location=((index % 2) - 0.5, 0.5 - index // 2, 0.0))
-        material, tree, emission = render.emission_material(name, obj=plane)
-        group = pom.ensure(height, name=f"POM {name}", repeat_zone=repeat_zone, **options)
-        node = pom.node(tree, group)
-        node.inputs["Depth"].default_value = 0.08
-        node.inputs["Min Steps"].default_value = 3
-        node.inputs["Light Direction"].default_value = LIGHT
-        tree.links.new(node.outputs["Shadow"], emission.inputs["Color"])
-        for aov, output in OUTPUTS.items():
-            render.aov_output(tree, node.outputs[output if output in node.outputs else "Shadow"], aov)
-    render.camera_perspective(50.0, distance=2.9, fov_deg=40.0)
-
-
-def _render(engine, repeat_zone):
-    _scene(repeat_zone)
-    result = render.render(aovs={aov: "VALUE" for aov in OUTPUTS}, engine=engine, resolution=(96, 48))
-    return {"shadow": result.combined, **result.aovs}
-
-
 @needs_zones
 def test_zone_shadows_render_the_unrolled_image(engine):
     """Every shadow output of every case, bit for bit: the zone's sample j computes the fraction
     j/S and the weight (S - j + 1)/S as the unrolled samples do."""
-    unrolled = _render(engine, False)
+    scene = dict(cases=CASES, outputs=OUTPUTS, emitted="Shadow", light=LIGHT, view_deg=50.0)
+    unrolled = render_tracers(engine, False, **scene)
     assert not _zones()
-    zoned = _render(engine, True)
-    assert len({n.id_data.name for n in _zones()} - {f"POM {name}" for name in CASES}) >= len(CASES) - 1
-    shadow = unrolled["shadow"][..., 0][unrolled["shadow"][..., 3] > 0]
-    assert shadow.size > 0.5 * unrolled["shadow"][..., 0].size
+    zoned = render_tracers(engine, True, **scene)
+    iterations = [n.inputs["Iterations"].default_value for n in _zones() if n.id_data.name.startswith(SHADOW_GROUP)]
+    assert sorted(iterations) == sorted(case["shadow_steps"] - 1 for case in CASES.values())
+    shadow = unrolled["emitted"][..., 0][unrolled["emitted"][..., 3] > 0]
+    assert shadow.size > 0.5 * unrolled["emitted"][..., 0].size
     assert (shadow < 0.5).mean() > 0.1 and (shadow > 0.9).mean() > 0.1, "the relief casts shadows at this light"
-    for name in unrolled:
-        assert np.isfinite(zoned[name]).all(), name
-        off = zoned[name] != unrolled[name]
-        assert not off.any(), f"{name}: {np.abs(zoned[name] - unrolled[name]).max()} off at {off.sum()} values"
+    assert_same_images(zoned, unrolled)
 
 
 def _shadow_group(tracer):
     (group,) = {n.node_tree for n in tracer.nodes if n.bl_idname == "ShaderNodeGroup"
-                and n.node_tree.name.startswith(f"{pom.GROUP_NAME} Shadow ")}
+                and n.node_tree.name.startswith(SHADOW_GROUP)}
     return group
 
 
@@ -128,7 +100,7 @@ def test_sidebar_brick_wall_zones_its_search_and_shadows_where_blender_has_zones
     before 5.0 nothing is a zone and the tracer is the unrolled one."""
     tracer = _brick_tracer(values)
     zones = _zones([tracer, *(n.node_tree for n in tracer.nodes if n.bl_idname == "ShaderNodeGroup")])
-    shadow_zones = [n for n in _zones() if n.id_data.name.startswith(f"{pom.GROUP_NAME} Shadow ")]
+    shadow_zones = [n for n in _zones() if n.id_data.name.startswith(SHADOW_GROUP)]
     options = json.loads(tracer["bumpkit_options"])
     if not compat.shader_repeat_zones():
         assert not _zones() and REPEAT_ZONE_OPTION not in options
@@ -139,49 +111,3 @@ def test_sidebar_brick_wall_zones_its_search_and_shadows_where_blender_has_zones
     if values["Tracing"] == "STEPS":
         searched = [n for n in zones if n not in shadow_zones and n.id_data == tracer]
         assert sum(n.inputs["Iterations"].default_value for n in searched) == values["Max Steps"]
-
-
-def _parallax(plane):
-    from bumpkit.addon import generators as gen
-
-    material, problems = gen.apply([plane], "parallax", {"Shadows": True, "Max Steps": 16}, backend="NODES")
-    assert problems == []
-    return bpy.data.node_groups[f"Bumpkit POM ({material.name})"]
-
-
-def _parallax_scene():
-    render.camera_perspective(50.0, azimuth_deg=30.0, distance=2.5, fov_deg=40.0)
-    render.sun((0.6, -0.5, -0.4), strength=3.0)
-    return _parallax(render.uv_plane(size=2.0, name="Plane"))
-
-
-@needs_zones
-def test_shadow_zones_of_a_saved_file_are_unrolled_on_load_where_shader_trees_have_none(addon, tmp_path, monkeypatch):
-    """A Parallax material with Shadows saved with zones, opened as Blender before 5.0 opens it:
-    the load unrolls the shadow samples' zone as well as the search's, into the groups built
-    there, so the image is the unrolled build's bit for bit and the next build reuses them."""
-    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: False)  # as Blender before 5.0 builds
-    unrolled_counts = count_nodes(_parallax_scene())
-    unrolled_image = render.render(resolution=(16, 16), samples=1).combined
-    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: True)  # as this Blender builds
-    render.reset()
-    _parallax_scene()
-    assert [n for n in _zones() if n.id_data.name.startswith(f"{pom.GROUP_NAME} Shadow ")]
-    path = tmp_path / "shadow zones.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-
-    monkeypatch.setattr(compat, "shader_repeat_zones", lambda: False)  # as Blender before 5.0 loads
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    assert not _zones()
-    (tracer,) = [g for g in bpy.data.node_groups if g.name.startswith("Bumpkit POM (")]
-    assert count_nodes(tracer) == unrolled_counts
-    for group in bpy.data.node_groups:
-        options = json.loads(group.get("bumpkit_options", "{}"))
-        if group.name.startswith(f"{pom.GROUP_NAME} Shadow "):
-            assert "zone_loops" not in options and REPEAT_ZONE_OPTION not in options
-    pointers = {g.name: g.as_pointer() for g in bpy.data.node_groups}
-    assert _parallax(bpy.data.objects["Plane"]) == tracer  # the same options: every group reused as loaded
-    assert {g.name: g.as_pointer() for g in bpy.data.node_groups} == pointers
-    image = render.render(resolution=(16, 16), samples=1).combined
-    assert image[..., :3].max() > 0.2
-    assert np.array_equal(image, unrolled_image)
