@@ -182,15 +182,17 @@ def _build_figures(case, layout):
 
 
 def rebuild_worker(changes):
-    """``bench build``'s generator rows of ``changes`` built as each layout: {"i layout": seconds}."""
-    from .build import generator_rows
+    """``bench build``'s generator rows of ``changes`` built as each layout, the layouts in turns
+    (so both see the same load of a shared machine): {"i layout": median seconds of ``BUILDS``}."""
+    from .build import _median, generator_rows
 
-    results = {}
-    for layout in LAYOUTS:
-        with _as_built(layout):
-            for i, r in enumerate(generator_rows(changes, repeat=BUILDS)):
-                results[f"{i} {layout}"] = r["seconds"]
-    return results
+    seconds = {}
+    for _ in range(BUILDS):
+        for layout in LAYOUTS:
+            with _as_built(layout):
+                for i, r in enumerate(generator_rows(changes, repeat=1)):
+                    seconds.setdefault(f"{i} {layout}", []).append(r["seconds"])
+    return {key: _median(values) for key, values in seconds.items()}
 
 
 def cycles_worker(cases):
