@@ -26,7 +26,9 @@ the tile).
 
 Tangent frame: the Tangent node gives the unsigned U tangent T of the chosen UV map; the
 sign of the bitangent (mirrored UVs) is read as :func:`.idioms.bitangent_sign` reads it and
-``B = sign · (N × T)``.
+``B = sign · (N × T)``. Not :func:`.idioms.signed_bitangent` itself: the Normal Map node forms
+its bitangent from the mesh's own normal in object space, which on a stretched plane seen at 85°
+moves the traced UV by up to 0.0023 against the Geometry node's frame (beyond the goldens).
 
 Depth units: "UV" measures Depth in UV units (object scale does not matter); "SCENE" in
 scene units along the normal, with "Tile Size U/V" the object-space length of one UV unit;
@@ -41,6 +43,7 @@ search refine its hit before the refinement stages, which are built after the la
 """
 
 import json
+from typing import NamedTuple
 
 from ..addon.core import pom as core
 from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param, add_socket, ensure_group
@@ -56,6 +59,7 @@ DEPTH_UNITS = ("UV", "SCENE")
 # run as Cubic) is a B-spline that smooths the heights rather than passing through them, and the
 # OSL script would need a lookup of its own to match it in every Cycles version.
 INTERPOLATIONS = ("Linear", "Closest")
+INSIDE_BELOW = 0.5000000596046448  # the float32 after 0.5: x < it is x ≤ 0.5 (the silhouette's test in one node)
 
 
 def check_options(max_steps, refinement, refine_steps, depth_units, shadow_steps, normal_scheme):
@@ -257,21 +261,43 @@ def _tangent_frame(g, uv_map):
     tangent = g.node("ShaderNodeTangent", direction_type="UV_MAP", uv_map=uv_map, label="Tangent")
     t = g.out(tangent, "Tangent")
     geometry = g.node("ShaderNodeNewGeometry", label="Geometry")
-    n, view = g.out(geometry, "Normal"), g.out(geometry, "Incoming")
+    n = g.out(geometry, "Normal")
     nxt = g.cross(n, t)
-    b = g.scale(nxt, bitangent_sign(g, nxt, uv_map))
-    return t, b, n, view
+    return t, g.scale(nxt, bitangent_sign(g, nxt, uv_map)), n, g.out(geometry, "Incoming")
 
 
 def _to_tangent(g, vector, t, b, n):
     return g.combine(g.dot(vector, t), g.dot(vector, b), g.dot(vector, n))
 
 
+class _View(NamedTuple):
+    """The tangent-space view as its three dot products (no Combine and Separate between them)
+    and its z clamped to ``Z_MIN`` once, for the parallax, the step count and the footprint."""
+    x: object
+    y: object
+    z: object
+    z_clamped: object
+
+
+def _view_in_tangent(g, view, t, b, n):
+    z = g.dot(view, n)
+    return _View(g.dot(view, t), g.dot(view, b), z, g.max(z, core.Z_MIN))
+
+
+def _clamped_z(g, e):
+    return e.z_clamped if isinstance(e, _View) else g.max(e.z, core.Z_MIN)
+
+
 def _parallax(g, direction, depth, tile):
-    """Mirror of ``core.parallax``: depth · d.xy / max(d.z, Z_MIN) / tile (tile = None: UV units)."""
-    dx, dy, dz = g.separate(direction)
-    z = g.max(dz, core.Z_MIN)
-    du, dv = depth * dx / z, depth * dy / z
+    """Mirror of ``core.parallax``: depth · d.xy / max(d.z, Z_MIN) / tile (tile = None: UV units),
+    with depth / max(d.z, Z_MIN) formed once (``direction``: an S vector or a :class:`_View`)."""
+    dx, dy = (direction.x, direction.y) if isinstance(direction, _View) else g.separate(direction)[:2]
+    reach = depth / _clamped_z(g, direction) if isinstance(direction, _View) else None
+    if reach is None:
+        z = g.max(g.separate(direction)[2], core.Z_MIN)
+        du, dv = depth * dx / z, depth * dy / z
+    else:
+        du, dv = dx * reach, dy * reach
     if tile is not None:
         du, dv = du / tile[0], dv / tile[1]
     return g.combine(du, dv, 0.0)
@@ -347,7 +373,7 @@ def _footprint_fade(g, e, tile):
     world length of one UV unit (``tile``, the shorter of U and V) over LOD Texels is a texel's.
     An orthographic camera has no such depth law: its footprint is not followed.
     """
-    slant = g.max(e.z, core.Z_MIN)
+    slant = _clamped_z(g, e)
     world = _camera_depth(g) * g.input(core.LOD_PIXEL_SIZE.name) / slant
     texels = world / g.min(tile[0], tile[1]) * g.input(core.LOD_TEXELS.name)
     return _lod_fade(g, texels, core.LOD_FOOTPRINT_START, core.LOD_FOOTPRINT_LENGTH)
@@ -387,11 +413,12 @@ def pixel_size(camera, scene):
 
 def _step_size(g, e, max_steps, keep=None):
     """Δ = 1/n with the step count by view angle: round(max + (min - max)·z), clamped to [min, max];
-    ``keep`` (footprint LOD's 1 - fade): n scaled by it, rounded, at least 1 (``core.step_count``)."""
+    ``keep`` (footprint LOD's 1 - fade): n scaled by it, rounded, at least 1 (``core.step_count``).
+
+    The clamp to [min, max] is built into the rounding: with min ≤ max and Z_MIN ≤ z ≤ 1 (a unit
+    view, up to roundings of 1e-7) the rounded count already lies in [min, max]."""
     min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
-    ez = g.max(e.z, core.Z_MIN)
-    count = g.min(g.max(g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), ez, max_steps + 0.5)),
-                        min_steps), float(max_steps))
+    count = g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), _clamped_z(g, e), max_steps + 0.5))
     if keep is not None:
         count = g.max(g.floor(g.math("MULTIPLY_ADD", count, keep, 0.5)), 1.0)
     return 1.0 / count
@@ -508,30 +535,36 @@ def _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv):
     def secant(sg, state, shared):
         sample, at = reads.in_step(sg, shared)
         a, f_a, hit_b, f_b = state["a"], state["f_a"], state["b"], state["f_b"]
-        tt = sg.math("DIVIDE", f_a, sg.max(f_a - f_b, core.DENOM_MIN), clamp=True)
-        m = sg.math("MULTIPLY_ADD", tt, hit_b - a, a)
+        m = _secant_point(sg, a, f_a, hit_b, f_b)
         f_m = m - sample(at(m))
         above = sg.greater(f_m, 0.0)
-        below = 1.0 - above
 
-        def pick(x_above, x_below):
-            return select(sg, above, x_above, x_below, not_flag=below)
+        def pick(x_above, x_below):  # a Mix node with factor 0 or 1 is exact: (1 - t)·x + t·y
+            return sg.mix(above, x_below, x_above)
 
         return {"a": pick(m, a), "f_a": pick(f_m, f_a), "b": pick(hit_b, m), "f_b": pick(f_b, f_m)}
 
     refined = g.repeat(refine_steps if refinement == "secant" else 0, f"{GROUP_NAME} Secant", reads.options, secant,
                        state={"a": a, "f_a": f_a, "b": hit_b, "f_b": f_b}, shared=reads.ray)
-    a, f_a, hit_b, f_b = refined["a"], refined["f_a"], refined["b"], refined["f_b"]
-    tt = g.math("DIVIDE", f_a, g.max(f_a - f_b, core.DENOM_MIN), clamp=True)  # POM: interpolate f
-    hit = g.math("MULTIPLY_ADD", tt, hit_b - a, a)
+    hit = _secant_point(g, refined["a"], refined["f_a"], refined["b"], refined["f_b"])  # POM: interpolate f
     return hit, reads.at(hit)
+
+
+def _secant_point(g, a, f_a, b, f_b):
+    """Where the line through (a, f_a) and (b, f_b) crosses f = 0: ``a + t·(b - a)`` with
+    ``t = clamp(f_a / max(f_a - f_b, DENOM_MIN), 0, 1)`` (``core.pom``), as one Map Range node
+    from [0, max(f_a - f_b, DENOM_MIN)] onto [a, b], clamped to [b, a] (which clamps t)."""
+    span = g.max(f_a - f_b, core.DENOM_MIN)
+    node = g.node("ShaderNodeMapRange", {0: f_a, 1: 0.0, 2: span, 3: a, 4: b}, data_type="FLOAT",
+                  interpolation_type="LINEAR", clamp=True)
+    return g.out(node, "Result")
 
 
 def _silhouette_alpha(g, uv_hit):
     """0 where the traced UV left the 0..1 tile, else 1."""
     off = g.vmath("ABSOLUTE", uv_hit - (0.5, 0.5, 0.5))
     ox, oy, _ = g.separate(off)
-    return 1.0 - g.greater(g.max(ox, oy), 0.5)
+    return g.less(g.max(ox, oy), INSIDE_BELOW)  # max ≤ 0.5
 
 
 def _self_shadow(g, reads, frame, depth, tile, uv_hit, hit, shadow_steps, get=None):
@@ -664,7 +697,7 @@ def build(tree, height, *, max_steps=32, refinement="pom", refine_steps=4, depth
 
     # the view ray in tangent space and its parallax p (UV per unit of height)
     t, b, n, view = _tangent_frame(g, uv_map)
-    e = _to_tangent(g, view, t, b, n)
+    e = _view_in_tangent(g, view, t, b, n)
     tile = _scene_tile(g, t, b) if depth_units == "SCENE" else None
     p = _parallax(g, e, depth, tile)
     keep = None
