@@ -1,27 +1,39 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Node idioms several techniques build the same way: the UV map's signed bitangent and tangent sign, an exact
+"""Node idioms several techniques build the same way: the UV map's tangent sign, an exact
 select between two values, and sums over a list of sockets. Each returns :class:`~.graph.S`.
 """
 
 from functools import reduce
 
+NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
 BITANGENT_COLOR = (0.5, 1.0, 0.5, 1.0)  # tangent space (0, 1, 0): the signed bitangent itself
 
 
 def bitangent_sign(g, n_cross_t, uv_map):
-    """+1, or -1 on mirrored UV islands of ``uv_map`` (where V runs along -N × T), as a float:
-    ``dot(signed_bitangent, N × T) > 0 ? 1 : -1`` (``n_cross_t``: N × T), for a shader that takes
-    the sign as a number (the patterns' OSL ``TangentSign``); a node group's frame reads
-    :func:`signed_bitangent` itself. ``""`` is the active render UV map."""
-    return g.math("MULTIPLY_ADD", g.greater(g.dot(signed_bitangent(g, uv_map), n_cross_t), 0.0), 2.0, -1.0)
+    """+1, or -1 on mirrored UV islands of ``uv_map`` (where V runs along -N × T).
+
+    The Tangent node is unsigned; a Normal Map node of the same UV map fed the fixed
+    tangent-space vector (0, 0.5, 1) leans towards the signed bitangent, so
+    ``sign = sign(dot(output, N × T))`` (``n_cross_t``: N × T; one Math node for the sign).
+    ``""`` is the active render UV map. The frame's bitangent is then ``sign · N × T``, built
+    from the Geometry node's normal and the Tangent node, rather than the Normal Map node's own
+    bitangent (:func:`signed_bitangent`), which Cycles forms in object space and turns as a
+    normal: on an object stretched 955:1 (a plane seen 89.97° from its normal, squeezed to
+    keep its image rows) it leans 0.995 of the way onto the normal, and at 11.5:1 it moves
+    POM's traced UVs at 85° by up to 0.0023.
+    """
+    probe = g.node("ShaderNodeNormalMap", {"Color": NORMAL_MAP_PROBE}, space="TANGENT", uv_map=uv_map,
+                   label="Bitangent sign")
+    return g.math("SIGN", g.dot(g.out(probe, "Normal"), n_cross_t))
 
 
 def signed_bitangent(g, uv_map):
     """The world-space unit bitangent ``sign · N × T`` of ``uv_map`` in one node: a Normal Map
     node fed the tangent-space vector (0, 1, 0), which it turns into its own normalised signed
     bitangent (Cycles and EEVEE; N and T are the interpolated normal and tangent, so with an
-    orthogonal frame it is :func:`bitangent_sign` times ``N × T`` up to rounding): the one place
-    every tracer's tangent frame takes its bitangent from. ``""`` is the active render UV map."""
+    orthogonal frame it is :func:`bitangent_sign` times ``N × T`` up to rounding, on objects
+    without a strong non-uniform scale: see :func:`bitangent_sign`). ``""`` is the active render
+    UV map."""
     node = g.node("ShaderNodeNormalMap", {"Color": BITANGENT_COLOR}, space="TANGENT", uv_map=uv_map,
                   label="Bitangent")
     return g.out(node, "Normal")

@@ -26,9 +26,8 @@ the tile).
 
 Tangent frame: the Tangent node gives the unsigned U tangent T of the chosen UV map; the
 sign of the bitangent (mirrored UVs) is read as :func:`.idioms.bitangent_sign` reads it and
-``B = sign · (N × T)``. Not :func:`.idioms.signed_bitangent` itself: the Normal Map node forms
-its bitangent from the mesh's own normal in object space, which on a stretched plane seen at 85°
-moves the traced UV by up to 0.0023 against the Geometry node's frame (beyond the goldens).
+``B = sign · (N × T)`` (not the Normal Map node's own bitangent: it leans onto the normal on
+strongly stretched objects, see there).
 
 Depth units: "UV" measures Depth in UV units (object scale does not matter); "SCENE" in
 scene units along the normal, with "Tile Size U/V" the object-space length of one UV unit;
@@ -551,11 +550,10 @@ def _refine(g, reads, refinement, refine_steps, hit_b, f_b, w, uv):
 
 
 def _secant_point(g, a, f_a, b, f_b):
-    """Where the line through (a, f_a) and (b, f_b) crosses f = 0: ``a + t·(b - a)`` with
-    ``t = clamp(f_a / max(f_a - f_b, DENOM_MIN), 0, 1)`` (``core.pom``), as one Map Range node
-    from [0, max(f_a - f_b, DENOM_MIN)] onto [a, b], clamped to [b, a] (which clamps t)."""
-    span = g.max(f_a - f_b, core.DENOM_MIN)
-    node = g.node("ShaderNodeMapRange", {0: f_a, 1: 0.0, 2: span, 3: a, 4: b}, data_type="FLOAT",
+    """Where the line through (a, f_a) and (b, f_b) crosses f = 0, within the bracket
+    (``core.pom.secant_point``): one Map Range node of 0 from [f_a, f_b] onto [a, b], clamped
+    (Cycles adds the clamp as a node of its own)."""
+    node = g.node("ShaderNodeMapRange", {0: 0.0, 1: f_a, 2: f_b, 3: a, 4: b}, data_type="FLOAT",
                   interpolation_type="LINEAR", clamp=True)
     return g.out(node, "Result")
 

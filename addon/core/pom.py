@@ -28,6 +28,8 @@ the surface), never below 0, and freezes once ``f ≤ 0``. The bracket is then
 ``none`` (the hit is ``b``), ``pom`` (interpolate f between a and b, Tatarchuk),
 ``binary`` (k halvings of the bracket, the midpoint of the last one, relief mapping),
 ``secant`` (k regula-falsi steps keeping the bracket, then the interpolation; k = 0 is ``pom``).
+Every interpolation is :func:`secant_point`, the line through (a, f(a)) and (b, f(b)) at f = 0
+kept within [b, a], as Blender's Map Range node forms it (the node group's one node for it).
 
 Cone search (``search="cone"``, cone step mapping): the same ``n`` and Δ, but each stage drops
 by ``max(c·f / (c + s), CONE_MIN_STEP·Δ)``, with ``c`` the cone ratio read under the ray
@@ -64,7 +66,7 @@ import numpy as np
 from .params import Param
 
 Z_MIN = 1e-3          # clamp of the tangent-space view (and light) z before dividing by it
-DENOM_MIN = 1e-8      # clamp of the secant denominators f(a) - f(b) (≥ 0 by construction)
+DENOM_MIN = 1e-8      # floor of the cone step's and the brick tracer's denominators
 REFINEMENTS = ("none", "pom", "binary", "secant")
 SPARE_STAGES = ("freeze", "halve")
 SEARCHES = ("linear", "cone")
@@ -280,6 +282,22 @@ def _clamp01(uv):
     return np.minimum(np.maximum(uv, F(0)), F(1))
 
 
+def secant_point(a, fa, b, fb):
+    """Where the line through (a, fa) and (b, fb) crosses f = 0, within [min(a, b), max(a, b)]:
+    ``a + t·(b - a)`` with ``t = fa / (fa - fb)``, and ``min(a, b)`` clamped up from 0 where
+    ``fa == fb`` (all (N,) float32, heights). This is Blender's Map Range node (linear, clamped)
+    of the value 0 from [fa, fb] onto [a, b]: its factor ``(0 - fa) / (fb - fa)`` is ``t``
+    exactly, and it gives 0 for an empty source range. With the bracket's signs (fa > 0 ≥ fb)
+    ``t`` lies in [0, 1]; where they fail (a ray that starts under the surface) the clamp keeps
+    the point in the bracket."""
+    a, fa, b, fb = (np.asarray(v, F) for v in (a, fa, b, fb))
+    span = (fa - fb).astype(F)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = (fa / np.where(span != 0, span, F(1))).astype(F)
+        m = np.where(span != 0, (a + t * (b - a)).astype(F), F(0))
+    return np.clip(m, np.minimum(a, b), np.maximum(a, b)).astype(F)
+
+
 def inside_tile(uv):
     """1 where ``uv`` (N, 2) lies in the closed 0..1 tile, else 0 (silhouette alpha)."""
     off = np.abs(uv - F(0.5)).max(-1)
@@ -394,14 +412,12 @@ def trace(sample_height, uv, view, *, depth=0.05, tile=(1.0, 1.0), reference=1.0
         a = np.minimum(b + w, F(1)).astype(F)
         fa = (a - height(a)).astype(F)
         for _ in range(refine_steps if refinement == "secant" else 0):
-            t = np.clip(fa / np.maximum(fa - fb, F(DENOM_MIN)), 0, 1).astype(F)
-            m = (a + t * (b - a)).astype(F)
+            m = secant_point(a, fa, b, fb)
             fm = (m - height(m)).astype(F)
             above = fm > 0
             a, fa = np.where(above, m, a), np.where(above, fm, fa)
             b, fb = np.where(above, b, m), np.where(above, fb, fm)
-        t = np.clip(fa / np.maximum(fa - fb, F(DENOM_MIN)), 0, 1).astype(F)
-        hit = (a + t * (b - a)).astype(F)
+        hit = secant_point(a, fa, b, fb)
     uv_hit = at(hit)
     alpha = inside_tile(uv_hit) if clamp_uv else np.ones(count, F)
     shadow = np.ones(count, F)
