@@ -46,6 +46,19 @@ def test_refinements_converge_on_a_linear_field(view_deg):
     assert errors["pom"] < 2e-6 and errors["secant"] < 2e-6
 
 
+def test_secant_point_is_the_map_range_of_zero_kept_in_the_bracket():
+    """Where f's line crosses 0 between a (f > 0) and b (f ≤ 0); Blender's Map Range node gives 0
+    for an empty range, and its clamp keeps the point in the bracket where the signs fail."""
+    F = np.float32
+    a, fa = np.array([0.75, 0.5, 1.0, 0.6, 0.6], F), np.array([0.1, 0.2, 0.0, -0.1, -0.3], F)
+    b, fb = np.array([0.5, 0.25, 1.0, 0.4, 0.4], F), np.array([-0.3, 0.0, 0.0, -0.2, -0.1], F)
+    m = pom.secant_point(a, fa, b, fb)
+    assert m.dtype == F
+    assert m[:2] == pytest.approx([0.75 - 0.25 * 0.1 / 0.4, 0.25], abs=1e-7)  # the line's zero; f(b) = 0: b
+    assert m[2] == 1.0  # an empty range (a ray starting under the surface): min(a, b)
+    assert m[3] == F(0.6) and m[4] == F(0.4)  # failed signs: the line's zero clamped to a, and to b
+
+
 def test_step_count_follows_the_view_angle():
     z = np.cos(np.radians([0.0, 45.0, 70.0, 85.0, 89.99]))
     n = pom.step_count(z, 4, 32)

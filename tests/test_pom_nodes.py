@@ -628,6 +628,8 @@ def _check_stiff_case(name, plane, extra, camera, frame, resolution, out, *, dep
     assert ((normal * surface).sum(-1) > 0).all(), f"{name}: normals turned inside the surface"
     if name in FLAT:
         assert core_normals.angle_deg(normal, surface).max() < flat_tol_deg, f"{name}: a flat relief's normal is tilted"
+    if name == "constant 1":  # every ray starts on the surface (f = 0 at h = 1) and stays there
+        assert (h == 1).all(), f"{name}: a ray starting on the surface moved to height {h.min():.3g}"
     if extra.get("no_uv"):
         return  # no surface UV to hold the traced one to
     tile = STRETCH_TILE if stretched else (1.0, 1.0)
