@@ -38,3 +38,20 @@ def test_the_tables_keep_the_chains_errors_and_pick_the_cheapest_within_them():
     assert line[-1].startswith("0.45: linear branches, cone skip, hit stops")
     pixels = tables["pixels"].splitlines()[2].split(" | ")
     assert pixels[6] == "0.49 (0.44)"  # (0.25 - 0.01) / (0.5 - 0.01), less plain (0.24 - 0.04) / (0.49 - 0.04)
+
+
+def test_instruction_counts_read_the_kernels_total_and_name_the_variants(tmp_path):
+    """The callgrind helper reads the file's totals line (the instructions collected in the kernel)
+    and refuses a variant it does not build, naming the ones it does."""
+    from bumpkit.addon.bench import instructions
+
+    counts = tmp_path / "callgrind.out"
+    counts.write_text("version: 1\ncreator: callgrind\nevents: Ir\nfl=(1) kernel\n0 5\nsummary: 1234567\n"
+                      "totals: 1234567\n", encoding="utf-8")
+    assert instructions._total(counts) == 1234567
+    (tmp_path / "empty.out").write_text("events: Ir\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="no totals line"):
+        instructions._total(tmp_path / "empty.out")
+    assert "branches, 8 hit stops" in instructions._variants()
+    with pytest.raises(SystemExit, match="allowed are 'plain UV'"):
+        instructions.main(["no such shader"])
