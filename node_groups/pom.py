@@ -291,12 +291,8 @@ def _parallax(g, direction, depth, tile):
     """Mirror of ``core.parallax``: depth · d.xy / max(d.z, Z_MIN) / tile (tile = None: UV units),
     with depth / max(d.z, Z_MIN) formed once (``direction``: an S vector or a :class:`_View`)."""
     dx, dy = (direction.x, direction.y) if isinstance(direction, _View) else g.separate(direction)[:2]
-    reach = depth / _clamped_z(g, direction) if isinstance(direction, _View) else None
-    if reach is None:
-        z = g.max(g.separate(direction)[2], core.Z_MIN)
-        du, dv = depth * dx / z, depth * dy / z
-    else:
-        du, dv = dx * reach, dy * reach
+    reach = depth / _clamped_z(g, direction)
+    du, dv = dx * reach, dy * reach
     if tile is not None:
         du, dv = du / tile[0], dv / tile[1]
     return g.combine(du, dv, 0.0)
