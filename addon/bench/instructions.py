@@ -1,15 +1,14 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Instructions per sample of the brick wall's Cycles shaders, counted by callgrind.
+"""Instructions per sample of the tracer's shaders in Cycles, counted by callgrind.
 
-    python -m bumpkit.addon.bench.instructions [--cases wall,chain] [--resolution 32]
-
-The cost bench's scene (``cost._scene``) at ``--resolution``², one render thread, no denoising
-or adaptive sampling. valgrind's callgrind counts the instructions of the path-tracing kernel
-only (``--toggle-collect``), so neither the shader's compile, the scene's sync nor the machine's
-load counts; a case's figure is its render at ``SAMPLES[1]`` samples less the one at
-``SAMPLES[0]``, per pixel and sample, printed with its excess over a plain Principled BSDF.
-The cases are the wall at the sidebar's defaults and parts of its early-out tree (:data:`CASES`).
-Needs valgrind (with callgrind_control) on PATH; one run of all cases takes about two minutes.
+``python -m bumpkit.addon.bench.instructions [variant …]`` renders each variant of
+:data:`VARIANTS` (default: all) in its own process under ``valgrind --tool=callgrind``: Cycles on
+the CPU with one render thread, collecting only inside the path-tracing kernel
+(``*integrator_megakernel*``), so neither the machine's load nor the shader's compile, the scene's
+sync or Python count. The scene is the early-out bench's fBm 256² plane at 45° (orthographic,
+``PIXELS`` pixels, ``SAMPLES`` samples); the figure is the kernel's instructions over pixels ×
+samples, and every variant's ratio to linear 32 + secant's chain. Needs ``valgrind`` on PATH; a
+variant takes about half a minute to two minutes (bpy starting under valgrind).
 """
 
 import argparse
@@ -20,166 +19,118 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from pathlib import Path
 
-SAMPLES = (1, 9)
-KERNEL = "*integrator_megakernel*"  # Cycles CPU's path-tracing kernel
-CASES = {
-    "principled": "a plain Principled BSDF",
-    "untraced": "brick colour untraced (brick group at the surface UV, Principled)",
-    "stop0": 'stop 0 alone (its hit shaded, no "Go 0" test)',
-    "stop0_test": 'stop 0 and its "Go 0" test, a plain BSDF for the rest',
-    "stops01_test": "stops 0 and 1 and their tests, a plain BSDF for the rest",
-    "wall": "early-out tree (the wall)",
-    "chain": "one chain of five stages",
-}
+from .cone import LINEAR
+
+RELIEF, VIEW = "fbm256", 45.0
+PIXELS = 37 * 28
+SAMPLES = 2
+KERNEL = "*integrator_megakernel*"
 
 
-def _cycles_output(material):
-    return next(n for n in material.node_tree.nodes
-                if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "CYCLES")
+def _variants():
+    """{name: (steps, search, cone kind, Min Steps, stops, refinement, cone skip steps)} measured by default."""
+    from ...node_groups.pom import early_out_stops, hit_stops
+
+    steps, search, _, least = LINEAR
+    return {"plain UV": None,
+            "linear 32 + secant, one chain": (steps, search, None, least, (), "secant", 0),
+            "the same, POM interpolation only": (steps, search, None, least, (), "pom", 0),
+            "the same, no refinement": (steps, search, None, least, (), "none", 0),
+            "16 stages, no refinement (Min Steps 4)": (16, search, None, 4, (), "none", 0),
+            "1 stage, no refinement (Min Steps 1)": (1, search, None, 1, (), "none", 0),
+            "branches, first stops (8, 12, 16, 20)": (steps, search, None, least, early_out_stops(steps), "secant", 0),
+            "branches, 4 hit stops (3, 8, 12, 18)": (steps, search, None, least, hit_stops(steps, 4), "secant", 0),
+            "branches, 8 hit stops": (steps, search, None, least, hit_stops(steps), "secant", 0),
+            "cone skip, one chain": (steps, search, "conservative", least, (), "secant", 1),
+            "cone skip, branches, 8 hit stops": (steps, search, "conservative", least, hit_stops(steps), "secant", 1),
+            "cone skip 2 steps, branches, 8 hit stops":
+                (steps, search, "conservative", least, hit_stops(steps), "secant", 2)}
 
 
-def _plain_bsdf(tree):
-    return tree.nodes.new("ShaderNodeBsdfPrincipled").outputs["BSDF"]
-
-
-def build(case, plane):
-    """The material of ``case`` on ``plane``: the sidebar's wall, its Cycles tree cut as named."""
+def _render_child(name, view, out):
+    """In the process under callgrind: build the scene and variant ``name``, render once."""
     import bpy
 
-    from .. import compat
-    from . import cost
+    from .. import render
+    from .cone import _plain_uv
+    from .pom import _clear_scene, framed_camera, node_material, relief_named
 
-    if case == "principled":
-        material = compat.new_material(case)
-        cost._plain(material.node_tree)
-    elif case == "untraced":
-        from ...node_groups.brick import ensure as brick_group
-
-        material = compat.new_material(case)
-        bsdf, _ = cost._plain(material.node_tree)
-        tree = material.node_tree
-        brick = tree.nodes.new("ShaderNodeGroup")
-        brick.node_tree = brick_group("Untraced Brick", **cost._brick_values())
-        tree.links.new(cost._surface_uv_socket(tree), brick.inputs["UV"])
-        tree.links.new(brick.outputs["Color"], bsdf.inputs["Base Color"])
-        roughness = tree.nodes.new("ShaderNodeMath")
-        roughness.operation = "MULTIPLY_ADD"
-        tree.links.new(brick.outputs["Mask"], roughness.inputs[0])
-        roughness.inputs[1].default_value, roughness.inputs[2].default_value = -0.2, 0.95
-        tree.links.new(roughness.outputs[0], bsdf.inputs["Roughness"])
-    else:
-        plane.data.materials.clear()
-        material, _ = cost.build_case("brick_wall", plane)
-        material = material.copy()  # the next case rebuilds the generator's own material
-        material.name = case
-        tree = material.node_tree
-        output = _cycles_output(material)
-        stop0 = output.inputs["Surface"].links[0].from_node  # Mix Shader: factor "Go 0", 1: stop 0's BSDF
-        if case == "stop0":
-            tree.links.new(stop0.inputs[1].links[0].from_socket, output.inputs["Surface"])
-        elif case == "stop0_test":
-            tree.links.new(_plain_bsdf(tree), stop0.inputs[2])
-        elif case == "stops01_test":
-            tree.links.new(_plain_bsdf(tree), stop0.inputs[2].links[0].from_node.inputs[2])
-        elif case == "chain":
-            eevee = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE")
-            tree.links.new(eevee.inputs["Surface"].links[0].from_socket, output.inputs["Surface"])
-        elif case != "wall":
-            raise ValueError(f"case={case!r}: allowed are {', '.join(CASES)}")
+    render.reset()
+    relief = relief_named(RELIEF)
+    _clear_scene()
+    plane = render.uv_plane(size=2.0, name="Relief")
+    _, resolution = framed_camera("ortho", view, PIXELS)
     bpy.context.view_layer.update()
-    return material
-
-
-def _child(cases, resolution, labels_path):
-    """Inside valgrind: render each case at each of :data:`SAMPLES` after a warm-up render,
-    marking a dump after each; writes the dumps' labels in order to ``labels_path``."""
-    import bpy
-
-    from . import cost
-
-    plane = cost._scene((resolution, resolution))
-    scene = bpy.context.scene
-    scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
-    scene.render.threads_mode = "FIXED"
-    scene.render.threads = 1
-    materials = {case: build(case, plane) for case in cases}
-
-    def mark():  # callgrind writes the counts so far (its next numbered file) and starts from zero
-        subprocess.run(["callgrind_control", "--dump", str(os.getpid())], check=True, capture_output=True)
-
-    labels = []  # labels[i]: the render between mark i and mark i + 1 (None: a warm-up)
-    mark()
-    for case, material in materials.items():
+    variant = _variants()[name]
+    if variant is None:
+        material = _plain_uv(plane)
         plane.data.materials.clear()
         plane.data.materials.append(material)
-        # the warm-up compiles the shader; then the renders counted
-        for samples, label in ((SAMPLES[0], None), *((n, [case, n]) for n in SAMPLES)):
-            scene.cycles.samples = samples
-            bpy.ops.render.render(write_still=False)
-            mark()
-            labels.append(label)
-    Path(labels_path).write_text(json.dumps(labels), encoding="utf-8")
+    else:
+        steps, search, kind, least, stops, refinement, cone_skip = variant
+        node_material(plane, relief.blender_height(), steps, refinement, search=search, min_steps=least, stops=stops,
+                      cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None,
+                      cone_skip_steps=max(cone_skip, 1))
+    scene = bpy.context.scene
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = 1
+    render.render(resolution=resolution, samples=SAMPLES)
+    with open(out, "w", encoding="utf-8") as file:
+        json.dump({"resolution": list(resolution)}, file)
 
 
-def _totals(path):
-    text = Path(path).read_text(encoding="utf-8", errors="replace")
-    found = re.search(r"^(?:totals|summary): (\d+)", text, re.M)
-    return int(found.group(1)) if found else 0
+def total_instructions(callgrind_out):
+    """The instructions collected (the file's ``totals:`` or ``summary:`` line)."""
+    with open(callgrind_out, encoding="utf-8") as file:
+        for line in file:
+            match = re.match(r"(totals|summary):\s+(\d+)", line)
+            if match:
+                return int(match.group(2))
+    raise ValueError(f"{callgrind_out}: no totals line")
 
 
-def measure(cases, resolution=32, keep=None):
-    """{case: instructions per pixel and sample} (see the module's docstring)."""
-    unknown = [case for case in cases if case not in CASES]
-    if unknown:
-        raise ValueError(f"--cases: {', '.join(unknown)} unknown; allowed are {', '.join(CASES)}")
-    if shutil.which("valgrind") is None:
-        raise RuntimeError("valgrind not found on PATH: this measurement runs Blender under callgrind")
+def measure(name, view=VIEW):
+    """Instructions per sample of variant ``name`` at ``view`` degrees (one process under callgrind)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        raise ValueError("valgrind: not found on PATH; install it to count instructions")
     with tempfile.TemporaryDirectory(prefix="bumpkit-callgrind-") as folder:
-        folder = Path(keep or folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        labels_path = folder / "labels.json"
-        labels_path.unlink(missing_ok=True)  # a kept folder's labels of an earlier run
-        command = ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
-                   f"--callgrind-out-file={folder}/callgrind.out",
-                   sys.executable, "-m", f"{__package__}.instructions", "--child", str(labels_path),
-                   "--cases", ",".join(cases), "--resolution", str(resolution)]
-        done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        if done.returncode != 0 or not labels_path.is_file():
-            raise RuntimeError(f"the render under callgrind failed ({done.returncode}): {done.stderr[-2000:]}")
-        labels = json.loads(labels_path.read_text(encoding="utf-8"))
-        # dump k (numbered from 1) holds the counts since dump k − 1
-        counts = {}
-        for k, label in enumerate(labels, start=2):
-            if label is not None:
-                counts.setdefault(label[0], {})[label[1]] = _totals(folder / f"callgrind.out.{k}")
-    low, high = SAMPLES
-    return {case: (runs[high] - runs[low]) / ((high - low) * resolution * resolution) for case, runs in counts.items()}
+        out, counts = os.path.join(folder, "render.json"), os.path.join(folder, "callgrind.out")
+        command = [valgrind, "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
+                   f"--callgrind-out-file={counts}", sys.executable, "-m", "bumpkit.addon.bench.instructions", "--child", name,
+                   "--view", str(view), "--out", out]
+        done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode:
+            raise RuntimeError(f"variant {name!r} under callgrind failed:\n{done.stderr[-3000:]}")
+        with open(out, encoding="utf-8") as file:
+            width, height = json.load(file)["resolution"]
+        return total_instructions(counts) / (width * height * SAMPLES)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m bumpkit.addon.bench.instructions", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")
-    parser.add_argument("--resolution", type=int, default=32, help="pixels per side (default 32)")
-    parser.add_argument("--keep", help="keep callgrind's files in this folder")
+    parser = argparse.ArgumentParser(prog="python -m bumpkit.addon.bench.instructions",
+                                     description="Instructions per sample of the tracer's shaders (callgrind).")
+    parser.add_argument("variants", nargs="*", help="names of the variants (default: all)")
+    parser.add_argument("--view", type=float, default=VIEW, help="view angle in degrees (default 45)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--out", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    cases = [case.strip() for case in args.cases.split(",") if case.strip()]
     if args.child:
-        _child(cases, args.resolution, args.child)
+        _render_child(args.child, args.view, args.out)
         return 0
-    try:
-        per_sample = measure(cases, args.resolution, args.keep)
-    except (ValueError, RuntimeError) as error:
-        print(error, file=sys.stderr)
-        return 2
-    base = per_sample.get("principled")
-    for case, value in per_sample.items():
-        excess = f"  {value - base:+9.0f} above a plain Principled" if base is not None else ""
-        print(f"{case:14s} {value:9.0f} instructions per sample{excess}   {CASES[case]}")
+    known = _variants()
+    names = args.variants or list(known)
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise SystemExit(f"variants={unknown!r}: allowed are {', '.join(map(repr, known))}")
+    chain = None
+    for name in names:
+        per_sample = measure(name, args.view)
+        if name == "linear 32 + secant, one chain":
+            chain = per_sample
+        ratio = f" {per_sample / chain:.2f}" if chain else ""
+        print(f"| {name} | {per_sample:,.0f} |{ratio}", flush=True)
     return 0
 
 
