@@ -17,11 +17,11 @@ from ..addon.core import pom as pom_core
 from . import pom
 from .brick import cells, cells_of_tile, mortar_shares, random_slopes, slope_noise
 from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param
-from .idioms import select, signed_bitangent
+from .idioms import select
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=7, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=8, parameters=TRACED)
 SHORTCUT_STOPS = (0, 1)  # stops that test the first or the second piece at once (_entry_piece), before any stage
 # a shortcut's hit less than this below the height it starts from is left to the stages: a plane
 # met right there, or one the ray runs along (closing 0, which Cycles' division turns into fall 0)
@@ -222,21 +222,13 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
 
 
 def _cycles_bitangent(g, n, t, uv_map):
-    """The bitangent of ``uv_map`` as Cycles' Normal Map node makes it, ``sign · N × T``, from its
+    """The bitangent of ``uv_map`` as ``pom._tangent_frame`` makes it, ``sign · N × T``, with the sign from its
     attribute "tangent_sign" (interpolated: ±1 within 2e-7) and the frame's N and T: a third of
-    the Normal Map node's instructions. Cycles only (EEVEE has no such attribute): the shortcuts,
+    the sign probe's instructions. Cycles only (EEVEE has no such attribute): the shortcuts,
     which only Cycles' early-out tree reads, use it."""
     name = "tangent_sign" if uv_map == "" else f"{uv_map}.tangent_sign"
     sign = g.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=name, label="Tangent Sign")
     return g.scale(g.cross(n, t), g.out(sign, "Fac"))
-
-
-def _tangent_frame(g, uv_map):
-    """World-space T, signed B, N and the view towards the eye: ``pom._tangent_frame``'s frame
-    with the bitangent read in one node (:func:`.idioms.signed_bitangent`)."""
-    t = g.out(g.node("ShaderNodeTangent", direction_type="UV_MAP", uv_map=uv_map, label="Tangent"), "Tangent")
-    geometry = g.node("ShaderNodeNewGeometry", label="Geometry")
-    return t, signed_bitangent(g, uv_map), g.out(geometry, "Normal"), g.out(geometry, "Incoming")
 
 
 def _exact_normal(g, walked, p, depth, cx, cy, frame):
@@ -316,7 +308,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     if pom.check_repeat_zone(repeat_zone):
         pom.zone_shadows(g)
     uv0, depth, ref = g.input("UV"), g.input(pom_core.DEPTH.name), g.input(pom_core.REFERENCE.name)
-    t, b_, n, view = _tangent_frame(g, uv_map)
+    t, b_, n, view = pom._tangent_frame(g, uv_map)  # the frame POM and EEVEE share
     p = _parallax(g, view, t, b_, n, depth)
     cx, cy = g.input("Bricks X"), g.input("Bricks Y")
     mx, bx, by = mortar_shares(g, g.input("Mortar"), g.input("Equal Joints"), cx, cy)
@@ -353,7 +345,7 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         low_planes = p_all["height_variance"] + p_all["tilt"] > 1.0
         second = 1 in shortcut_stops
         # the frame every pixel runs in Cycles: its bitangent without the Normal Map node (the
-        # stages keep the frame EEVEE shares; the two agree up to float rounding)
+        # stages keep the frame EEVEE shares; the two are equal up to float rounding)
         b_cycles = _cycles_bitangent(g, n, t, uv_map)
         fast = _ray_preamble(g, _parallax(g, view, t, b_cycles, n, depth), cx, cy, cell_size, nudge_step, whole_x)
         entry_inputs = {**shared, **fast, "nudge_step": nudge_step, "cell_size": cell_size,

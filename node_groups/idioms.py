@@ -6,7 +6,6 @@ select between two values, and sums over a list of sockets. Each returns :class:
 from functools import reduce
 
 NORMAL_MAP_PROBE = (0.5, 0.75, 1.0, 1.0)  # tangent space (0, 0.5, 1): leans towards +bitangent
-BITANGENT_COLOR = (0.5, 1.0, 0.5, 1.0)  # tangent space (0, 1, 0): the signed bitangent itself
 
 
 def bitangent_sign(g, n_cross_t, uv_map):
@@ -17,7 +16,7 @@ def bitangent_sign(g, n_cross_t, uv_map):
     ``sign = sign(dot(output, N × T))`` (``n_cross_t``: N × T; one Math node for the sign).
     ``""`` is the active render UV map. The frame's bitangent is then ``sign · N × T``, built
     from the Geometry node's normal and the Tangent node, rather than the Normal Map node's own
-    bitangent (:func:`signed_bitangent`), which Cycles forms in object space and turns as a
+    bitangent (fed tangent-space (0, 1, 0)), which Cycles forms in object space and turns as a
     normal: on an object stretched 955:1 (a plane seen 89.97° from its normal, squeezed to
     keep its image rows) it leans 0.995 of the way onto the normal, and at 11.5:1 it moves
     POM's traced UVs at 85° by up to 0.0023.
@@ -25,18 +24,6 @@ def bitangent_sign(g, n_cross_t, uv_map):
     probe = g.node("ShaderNodeNormalMap", {"Color": NORMAL_MAP_PROBE}, space="TANGENT", uv_map=uv_map,
                    label="Bitangent sign")
     return g.math("SIGN", g.dot(g.out(probe, "Normal"), n_cross_t))
-
-
-def signed_bitangent(g, uv_map):
-    """The world-space unit bitangent ``sign · N × T`` of ``uv_map`` in one node: a Normal Map
-    node fed the tangent-space vector (0, 1, 0), which it turns into its own normalised signed
-    bitangent (Cycles and EEVEE; N and T are the interpolated normal and tangent, so with an
-    orthogonal frame it is :func:`bitangent_sign` times ``N × T`` up to rounding, on objects
-    without a strong non-uniform scale: see :func:`bitangent_sign`). ``""`` is the active render
-    UV map."""
-    node = g.node("ShaderNodeNormalMap", {"Color": BITANGENT_COLOR}, space="TANGENT", uv_map=uv_map,
-                  label="Bitangent")
-    return g.out(node, "Normal")
 
 
 def select(g, flag, when_one, when_zero, not_flag=None):

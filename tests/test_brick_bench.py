@@ -54,7 +54,7 @@ def test_metrics_count_label_changes_and_nan():
 
 @pytest.mark.slow
 def test_instruction_cases_cut_the_walls_cycles_tree_where_they_say(addon, monkeypatch):
-    """The callgrind measure's cases (``bench.instructions``) build the sidebar wall's Cycles tree
+    """The callgrind measure's cases (``bench.brick_instructions``) build the sidebar wall's Cycles tree
     cut at the named place; an unknown case is refused by name."""
     from bumpkit.addon.bench import brick_instructions as instructions, cost
 
