@@ -339,16 +339,7 @@ def test_cycles_shortcuts_read_the_bitangent_sign_of_a_mirrored_uv_island():
     options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **VALUES)
     plane = sunlit_wall(60.0)
     mirror_u(plane)
-    tracer = _tree_renders_the_one_chain_image(plane, "Mirrored", options)
-    if tracer is None:
-        return  # this Blender builds the one chain (checked)
-    for output, aov in (("Go 0", "go"), ("UV 0", "entry_uv"), ("UV", "chain_uv")):
-        render.aov_output(tracer.id_data, tracer.outputs[output], aov)
-    result = render.render(resolution=(48, 48), aovs={"go": "VALUE", "entry_uv": "COLOR", "chain_uv": "COLOR"})
-    kept = (result.alpha > 0.5) & (result.aovs["go"] < 0.5)
-    assert kept.sum() > 0.5 * (result.alpha > 0.5).sum()
-    error = np.abs(result.aovs["entry_uv"][..., :2] - result.aovs["chain_uv"][..., :2]).max(-1)[kept]
-    assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
+    _assert_tree_and_entry_keep_the_one_chain(plane, "Mirrored", options)
 
 
 def test_cycles_shortcuts_and_stages_share_the_tangent_frame_of_a_stretched_wall():
@@ -359,7 +350,13 @@ def test_cycles_shortcuts_and_stages_share_the_tangent_frame_of_a_stretched_wall
     options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **VALUES)
     plane = sunlit_wall(60.0)
     plane.scale = (1.0, 12.0, 1.0)
-    tracer = _tree_renders_the_one_chain_image(plane, "Stretched", options)
+    _assert_tree_and_entry_keep_the_one_chain(plane, "Stretched", options)
+
+
+def _assert_tree_and_entry_keep_the_one_chain(plane, name, options):
+    """The early-out tree renders the one chain's pixels (where this Blender builds it), most
+    rays stop at stop 0, and there "UV 0" is the chain's traced UV up to float rounding."""
+    tracer = _tree_renders_the_one_chain_image(plane, name, options)
     if tracer is None:
         return  # this Blender builds the one chain (checked)
     for output, aov in (("Go 0", "go"), ("UV 0", "entry_uv"), ("UV", "chain_uv")):
