@@ -271,28 +271,27 @@ def _to_tangent(g, vector, t, b, n):
 
 
 class _View(NamedTuple):
-    """The tangent-space view as its three dot products (no Combine and Separate between them)
-    and its z clamped to ``Z_MIN`` once, for the parallax, the step count and the footprint."""
+    """The tangent-space view as the dot products of its x and y (no Combine and Separate between
+    them) and its z clamped to ``Z_MIN`` once, for the parallax, the step count and the footprint."""
     x: object
     y: object
-    z: object
     z_clamped: object
 
 
 def _view_in_tangent(g, view, t, b, n):
     z = g.dot(view, n)
-    return _View(g.dot(view, t), g.dot(view, b), z, g.max(z, core.Z_MIN))
-
-
-def _clamped_z(g, e):
-    return e.z_clamped if isinstance(e, _View) else g.max(e.z, core.Z_MIN)
+    return _View(g.dot(view, t), g.dot(view, b), g.max(z, core.Z_MIN))
 
 
 def _parallax(g, direction, depth, tile):
     """Mirror of ``core.parallax``: depth · d.xy / max(d.z, Z_MIN) / tile (tile = None: UV units),
     with depth / max(d.z, Z_MIN) formed once (``direction``: an S vector or a :class:`_View`)."""
-    dx, dy = (direction.x, direction.y) if isinstance(direction, _View) else g.separate(direction)[:2]
-    reach = depth / _clamped_z(g, direction)
+    if isinstance(direction, _View):
+        dx, dy, z = direction
+    else:
+        dx, dy, dz = g.separate(direction)
+        z = g.max(dz, core.Z_MIN)
+    reach = depth / z
     du, dv = dx * reach, dy * reach
     if tile is not None:
         du, dv = du / tile[0], dv / tile[1]
@@ -369,7 +368,7 @@ def _footprint_fade(g, e, tile):
     world length of one UV unit (``tile``, the shorter of U and V) over LOD Texels is a texel's.
     An orthographic camera has no such depth law: its footprint is not followed.
     """
-    slant = _clamped_z(g, e)
+    slant = e.z_clamped
     world = _camera_depth(g) * g.input(core.LOD_PIXEL_SIZE.name) / slant
     texels = world / g.min(tile[0], tile[1]) * g.input(core.LOD_TEXELS.name)
     return _lod_fade(g, texels, core.LOD_FOOTPRINT_START, core.LOD_FOOTPRINT_LENGTH)
@@ -414,7 +413,7 @@ def _step_size(g, e, max_steps, keep=None):
     The clamp to [min, max] is built into the rounding: with min ≤ max and Z_MIN ≤ z ≤ 1 (a unit
     view, up to roundings of 1e-7) the rounded count already lies in [min, max]."""
     min_steps = g.min(g.max(g.input(core.MIN_STEPS.name), 1.0), float(max_steps))
-    count = g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), _clamped_z(g, e), max_steps + 0.5))
+    count = g.floor(g.math("MULTIPLY_ADD", min_steps - float(max_steps), e.z_clamped, max_steps + 0.5))
     if keep is not None:
         count = g.max(g.floor(g.math("MULTIPLY_ADD", count, keep, 0.5)), 1.0)
     return 1.0 / count
