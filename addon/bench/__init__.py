@@ -121,17 +121,23 @@ def load(technique):
     return importlib.import_module(TECHNIQUES[technique], __name__)
 
 
-def run(technique, out, *, quick=False, plot=True, cases=None):
+def run(technique, out, *, quick=False, plot=True, cases=None, rounds=1):
     """Run a technique's bench, write ``out`` (JSON) and ``out`` with ``.png``; return the report.
-    ``cases``: only these cases, for techniques whose ``rows`` take ``cases`` (named in the report)."""
+    ``cases``: only these cases, for techniques whose ``rows`` take ``cases`` (named in the report);
+    ``rounds``: timed rounds, for techniques whose ``rows`` take ``rounds``."""
     module = load(technique)
-    if cases is not None and "cases" not in inspect.signature(module.rows).parameters:
+    accepted = inspect.signature(module.rows).parameters
+    if cases is not None and "cases" not in accepted:
         raise ValueError(f"--cases with technique={technique!r}: this bench has no cases to choose")
+    if rounds != 1 and "rounds" not in accepted:
+        raise ValueError(f"--rounds with technique={technique!r}: allowed only for the cost bench")
+    options = {**({"cases": cases} if cases is not None else {}), **({"rounds": rounds} if rounds != 1 else {})}
     report = {"technique": technique, "blender": blender_version(),
               "resolution": list(module.RESOLUTION) if module.RESOLUTION else None,
               "quick": bool(quick), "machine": machine(), "error_metric": module.ERROR_METRIC,
               **({"cases": list(cases)} if cases is not None else {}),
-              "rows": list(module.rows(quick, **({"cases": cases} if cases is not None else {})))}
+              **({"rounds": rounds} if rounds != 1 else {}),
+              "rows": list(module.rows(quick, **options))}
     write_report(report, out)
     if plot:
         plot_all(report, out)

@@ -13,6 +13,8 @@ def add_command(subparsers):
     parser.add_argument("--quick", action="store_true", help="a reduced grid that runs in at most 90 s")
     parser.add_argument("--cases", help="only these cases, comma-separated (benches with named cases: cost); "
                                        "give --out too, so the full report stays")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="run every case this many times in turn and report the median ratio (cost bench)")
     parser.add_argument("--plot-only", action="store_true", help="only draw the plot again from an existing report")
     parser.set_defaults(run=run, command_name="bench")
 
@@ -35,6 +37,6 @@ def run(args):
         cases = [case.strip() for case in args.cases.split(",") if case.strip()]
         if not args.out:
             raise ValueError(f"--cases={args.cases!r}: give --out as well (the default report is the full run's)")
-    report = run_bench(args.technique, out, quick=args.quick, cases=cases)
+    report = run_bench(args.technique, out, quick=args.quick, cases=cases, rounds=args.rounds)
     print(f"wrote {out} ({len(report['rows'])} rows) and its plot")
     return 0

@@ -9,7 +9,9 @@ runs in a process of its own, so its memory and EEVEE's shader compilation start
 - ``cycles_ratio``: Cycles CPU render time, ``RESOLUTION`` px at ``SAMPLES`` samples, best of two
   after a warm-up, divided by that of a plain Principled BSDF on the same plane timed the same
   way right after it in the same process, so both see the same load of a shared machine
-  (``seconds`` is the time itself);
+  (``seconds`` is the time itself); with ``--rounds N`` every case's process runs N times, all
+  cases once a round in turn, and the ratios are the median over the rounds (``_min``, ``_max``:
+  their range), the figure to compare two materials by on a shared machine;
 - ``cycles_cpu_ratio``: the same renders' CPU time (every thread of the process, user and
   system), the steadier figure on a loaded machine, where other jobs stretch wall time;
 - ``eevee_compile_ratio``: EEVEE's first render at ``EEVEE_RESOLUTION`` px with Mesa's shader
@@ -35,6 +37,7 @@ import math
 import os
 import subprocess
 import sys
+from statistics import median
 
 import numpy as np
 
@@ -634,9 +637,33 @@ def _backend(case):
     return "blender" if kind in RIVAL_KINDS or kind == "principled" else "nodes"
 
 
-def rows(quick, cases=None):
+def _timed_rounds(results):
+    """One case's measurement from its rounds (each a ``cycles_worker`` result, the first with the
+    fidelity): the first round's figures, and the Cycles ratios as the median over the rounds
+    with their lowest and highest (``_min``, ``_max``)."""
+    merged = dict(results[0])
+    for ratio, seconds, plain in (("cycles_ratio", "seconds", "principled_seconds"),
+                                  ("cycles_cpu_ratio", "cpu_seconds", "principled_cpu_seconds")):
+        ratios = [r[seconds] / r[plain] for r in results]
+        merged[ratio] = median(ratios)
+        if len(results) > 1:
+            merged[f"{ratio}_min"], merged[f"{ratio}_max"] = min(ratios), max(ratios)
+    merged["seconds"] = median([r["seconds"] for r in results])
+    merged["peak_rss_mb"] = max(r["peak_rss_mb"] for r in results)
+    for key in ("principled_seconds", "principled_cpu_seconds", "cpu_seconds"):
+        merged.pop(key)
+    if len(results) > 1:
+        merged["rounds"] = len(results)
+    return merged
+
+
+def rows(quick, cases=None, rounds=1):
     """The bench's rows; ``cases``: only these (and the Principled rows they are divided by),
-    without the bake rows."""
+    without the bake rows. ``rounds``: how often every case's Cycles process runs, all cases
+    once a round in turn, so that a change of the machine's load hits them alike; the Cycles
+    ratios are then the median over the rounds, with their range."""
+    if not isinstance(rounds, int) or isinstance(rounds, bool) or not 1 <= rounds <= 20:
+        raise ValueError(f"rounds={rounds!r}: allowed is a whole number from 1 to 20")
     resolution = QUICK_RESOLUTION if quick else RESOLUTION
     chosen = cases
     if cases is not None:
@@ -647,14 +674,19 @@ def rows(quick, cases=None):
         cases = tuple(dict.fromkeys([*sorted(plains), *cases]))
     else:
         cases = QUICK_CASES if quick else tuple(CASES)
-    measured = {}
-    for case in cases:
-        print(f"cost: {case} (cycles)", file=sys.stderr, flush=True)
-        try:
-            measured[case] = run_case(case, "cycles", resolution, fidelity=True)
-            print(f"cost: {case} {measured[case]}", file=sys.stderr, flush=True)
-        except RuntimeError as error:  # one broken case must not cost the whole run
-            print(error, file=sys.stderr, flush=True)
+    timed = {}
+    for turn in range(rounds):
+        for case in cases:
+            if turn and case not in timed:
+                continue  # it failed in the first round
+            print(f"cost: {case} (cycles, round {turn + 1} of {rounds})", file=sys.stderr, flush=True)
+            try:
+                result = run_case(case, "cycles", resolution, fidelity=turn == 0)
+                timed.setdefault(case, []).append(result)
+                print(f"cost: {case} {result}", file=sys.stderr, flush=True)
+            except RuntimeError as error:  # one broken case must not cost the whole run
+                print(error, file=sys.stderr, flush=True)
+    measured = {case: _timed_rounds(results) for case, results in timed.items() if len(results) == rounds}
     cases = tuple(case for case in cases if case in measured)
     compiled = [case for case in cases if "scene" not in CASES[case]]
     for case, seconds in run_case(compiled, "eevee", EEVEE_RESOLUTION, fidelity=False).items():
@@ -662,10 +694,8 @@ def rows(quick, cases=None):
     for case in cases:
         m = dict(measured[case])
         plain = measured["principled" + (" " + CASES[case]["scene"] if "scene" in CASES[case] else "")]
-        seconds = m.pop("seconds")
+        seconds = m.pop("seconds")  # the ratios are to the Principled timed beside it
         peak = m["peak_rss_mb"]
-        m["cycles_ratio"] = seconds / m.pop("principled_seconds")  # the Principled timed beside it
-        m["cycles_cpu_ratio"] = m.pop("cpu_seconds") / m.pop("principled_cpu_seconds")
         if "eevee_seconds" in m:
             m["eevee_compile_ratio"] = m["eevee_seconds"] / plain["eevee_seconds"]
         m["extra_rss_mb"] = peak - plain["peak_rss_mb"]
