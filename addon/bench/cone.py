@@ -46,6 +46,12 @@ def variant_name(steps, search, kind=None, least=None, stops=(), refinement="sec
     return f"{prefix}{steps}+{refinement}{fixed}{early}{skip}"
 
 
+def traced_image(relief, search, kind):
+    """The image a tracer of ``search`` reads: the relief's cone map of ``kind`` for the cone search,
+    else its height."""
+    return relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
+
+
 def _plain_uv(plane):
     """The plane emitting its surface UV: a render's cost without any tracing."""
     from .. import render
@@ -86,7 +92,7 @@ def scene_rows(name, view, variants, *, pixels, repeat, fixed_resolution=None):
     for steps, search, kind, least, *more in variants:  # more: stops, a refinement other than secant, cone skip
         stops, refinement = (tuple(more[0]) if more else ()), (more[1] if len(more) > 1 else "secant")
         cone_skip = int(more[2]) if len(more) > 2 else 0  # its cone steps
-        height = relief.blender_cone_map(kind) if search == "cone" else relief.blender_height()
+        height = traced_image(relief, search, kind)
         start = time.perf_counter()
         group = node_material(plane, height, steps, refinement, search=search, min_steps=least, stops=stops,
                               cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None,

@@ -45,7 +45,11 @@ def _variants():
             "cone skip, one chain": (steps, search, "conservative", least, (), "secant", 1),
             "cone skip, branches, 8 hit stops": (steps, search, "conservative", least, hit_stops(steps), "secant", 1),
             "cone skip 2 steps, branches, 8 hit stops":
-                (steps, search, "conservative", least, hit_stops(steps), "secant", 2)}
+                (steps, search, "conservative", least, hit_stops(steps), "secant", 2),
+            "cone search 16 (Min Steps 4), one chain": (16, "cone", "conservative", 4, (), "secant", 0),
+            "cone search 24 (Min Steps 6), one chain": (24, "cone", "conservative", 6, (), "secant", 0),
+            "cone search 20 (Min Steps 5), branches, 8 hit stops":
+                (20, "cone", "conservative", 5, hit_stops(20), "secant", 0)}
 
 
 def _render_child(name, view, out):
@@ -53,7 +57,7 @@ def _render_child(name, view, out):
     import bpy
 
     from .. import render
-    from .cone import _plain_uv
+    from .cone import _plain_uv, traced_image
     from .pom import _clear_scene, framed_camera, node_material, relief_named
 
     render.reset()
@@ -69,7 +73,8 @@ def _render_child(name, view, out):
         plane.data.materials.append(material)
     else:
         steps, search, kind, least, stops, refinement, cone_skip = variant
-        node_material(plane, relief.blender_height(), steps, refinement, search=search, min_steps=least, stops=stops,
+        node_material(plane, traced_image(relief, search, kind), steps, refinement, search=search, min_steps=least,
+                      stops=stops,
                       cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None,
                       cone_skip_steps=max(cone_skip, 1))
     scene = bpy.context.scene

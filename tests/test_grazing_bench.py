@@ -1,0 +1,55 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The stage figures of ``bumpkit.addon.bench.grazing``: what a ray pays in a tree of early outs and
+the instruction model's share of the chain."""
+
+import numpy as np
+import pytest
+
+from bumpkit.addon.bench import grazing
+from bumpkit.addon.core import pom as core
+
+pytestmark = pytest.mark.numpy  # nothing is rendered: see conftest
+
+
+def test_a_ray_pays_every_stage_up_to_the_first_stop_at_or_after_its_hit():
+    searched = np.array([0, 1, 2, 3, 5, 6, 8])
+    assert grazing.stages_paid(searched, (2, 5), 8).tolist() == [2, 2, 2, 5, 5, 8, 8]
+    assert grazing.stages_paid(searched, range(1, 8), 8).tolist() == [1, 1, 2, 3, 5, 6, 8]  # a stop at every stage
+    assert grazing.stages_paid(searched, (), 8).tolist() == [8] * 7  # one chain
+
+
+def test_the_instruction_model_gives_the_chain_its_own_cost_and_charges_cone_steps_and_secant_steps():
+    assert grazing.instruction_share(np.full(10, 32)) == pytest.approx(1, abs=1e-3)
+    half = (grazing.CHAIN / 2 - grazing.OUTSIDE_STAGES) / grazing.STAGE  # the stages of half the chain
+    assert half == pytest.approx(10.8, abs=0.05)
+    assert grazing.instruction_share([half]) == pytest.approx(0.5)
+    two = grazing.instruction_share([8], cone_steps=2) - grazing.instruction_share([8])
+    assert two * grazing.CHAIN == pytest.approx(grazing.CONE_SKIP_FIRST + grazing.CONE_SKIP_NEXT)
+    assert (grazing.instruction_share([8]) - grazing.instruction_share([8], secant_steps=1)) * grazing.CHAIN == \
+        pytest.approx(2 * grazing.SECANT_STEP)
+
+
+def test_numpy_takes_more_cone_steps_only_inside_the_diagnosis():
+    allowed = core.CONE_SKIP_STEPS
+    with grazing._numpy_cone_steps(4):
+        assert core.check_cone_skip_steps(4) == 4
+    assert core.CONE_SKIP_STEPS == allowed
+    with pytest.raises(ValueError, match="cone_skip_steps=4"):
+        core.check_cone_skip_steps(4)
+
+
+@pytest.mark.blender
+def test_the_instruction_counts_trace_a_cone_search_over_its_cone_map():
+    """The callgrind helper's cone-search variants read the relief's cone map (height and cone
+    ratio), the linear ones its height image."""
+    from bumpkit.addon.bench import instructions
+    from bumpkit.addon.bench.cone import traced_image
+    from bumpkit.addon.bench.pom import relief_named
+
+    relief = relief_named("fbm256")
+    cone_variants = [v for v in instructions._variants().values() if v and v[1] == "cone"]
+    assert cone_variants
+    for steps, search, kind, *_ in cone_variants:
+        image = traced_image(relief, search, kind)
+        assert image.name.endswith("-cones.exr") and image.channels >= 2
+    assert traced_image(relief, "linear", None).name == "fbm256.exr"
