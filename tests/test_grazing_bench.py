@@ -53,3 +53,14 @@ def test_the_instruction_counts_trace_a_cone_search_over_its_cone_map():
         image = traced_image(relief, search, kind)
         assert image.name.endswith("-cones.exr") and image.channels >= 2
     assert traced_image(relief, "linear", None).name == "fbm256.exr"
+
+
+def test_the_best_stops_pay_fewest_stages_of_every_placement():
+    import itertools
+
+    rng = np.random.default_rng(3)
+    searched = np.concatenate([[0] * 20, rng.integers(1, 4, 50), rng.integers(6, 12, 30), [12] * 5])
+    best = grazing.best_stops(searched, 3, 12)
+    least = min(grazing.stages_paid(searched, stops, 12).mean() for stops in itertools.combinations(range(1, 12), 3))
+    assert grazing.stages_paid(searched, best, 12).mean() == pytest.approx(least)
+    assert len(best) == 3 and all(1 <= k < 12 for k in best)

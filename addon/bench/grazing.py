@@ -7,8 +7,8 @@ camera, 256² pixels, the exact bilinear cast as the truth) traced by the numpy 
 Per tracer: its p95 and p99 error in texels, marked where either is above linear 32 + secant's at
 three digits (the bench's equal-error rule); the stages its rays pay before the hit
 (``Trace.searched``: mean, 5th and 95th percentiles); the stages paid in a tree with the 8 stops of
-``hit_stops`` (a ray pays every stage up to the first stop at or after its hit) and with a stop
-after every stage (no tree pays fewer: the bound of linear search with early outs); and both as
+``hit_stops`` (a ray pays every stage up to the first stop at or after its hit), with 8 stops
+placed for the scene's rays (:func:`best_stops`) and with a stop after every stage (no tree pays fewer: the bound of linear search with early outs); and both as
 the instruction model's share of the chain's instructions (:func:`instruction_share`).
 
 The tracers: the chain with fewer secant steps, the cone skip with 1 to 4 cone steps over the
@@ -48,6 +48,32 @@ def stages_paid(searched, stops, max_steps):
     ``searched`` (N,) int: the stages in which the ray still moved (``core.pom.Trace.searched``)."""
     ends = np.array(sorted(set(stops) | {max_steps}))
     return ends[np.searchsorted(ends, np.asarray(searched), side="left")]
+
+
+def best_stops(searched, count, max_steps):
+    """The ``count`` stops (sorted tuple, each 1 to ``max_steps - 1``) after which the rays of
+    ``searched`` (N,) int pay the fewest stages on average in :func:`stages_paid`: a dynamic program
+    over the stop positions, ``O(count · max_steps²)``."""
+    rays = np.bincount(np.clip(np.asarray(searched), 0, max_steps), minlength=max_steps + 1)
+    before = np.concatenate([[0], np.cumsum(rays)])  # before[k]: rays with searched < k
+
+    def paying(low, stop):  # the stages paid by the rays with low < searched <= stop, ending at stop
+        return stop * (before[stop + 1] - before[low + 1])
+
+    # cost[j, k]: the least stages paid by the rays with searched <= k, the j-th stop at k (k = -1: none yet)
+    cost, choice = {(0, -1): 0}, {}
+    for j in range(1, count + 1):
+        for k in range(j, max_steps):
+            cost[j, k], choice[j, k] = min((cost[j - 1, prev] + paying(prev, k), prev)
+                                           for prev in range(-1, k) if (j - 1, prev) in cost)
+    ends = [(cost[count, k] + paying(k, max_steps), k) for k in range(count, max_steps)]
+    if not ends:  # fewer stages than stops: a stop after every stage
+        return tuple(range(1, max_steps))
+    stops, k = [], min(ends)[1]
+    for j in range(count, 0, -1):
+        stops.append(k)
+        k = choice[j, k]
+    return tuple(sorted(stops))
 
 
 def instruction_share(stages, secant_steps=3, cone_steps=0):
@@ -143,17 +169,18 @@ def scene_lines(name, view):
         within = all(e <= bound for e, bound in zip(errors, limit))
         searched, max_steps = result.searched, arguments["max_steps"]
         hit = stages_paid(searched, hit_stops(max_steps), max_steps)
+        placed = stages_paid(searched, best_stops(searched, 8, max_steps), max_steps)
         shares = "-" if cone_steps is None else \
             f"{instruction_share(hit, secant, cone_steps):.3f} / {instruction_share(searched, secant, cone_steps):.3f}"
         lines.append([name, f"{view:g}°", tracer, f"{figure(measured['uv_error_texels_p95'])} / "
                       f"{figure(measured['uv_error_texels_p99'])}{'' if within else ' ✗'}",
                       f"{searched.mean():.2f} ({np.percentile(searched, 5):.0f} to {np.percentile(searched, 95):.0f})",
-                      f"{hit.mean():.2f} / {searched.mean():.2f}", shares])
+                      f"{hit.mean():.2f} / {placed.mean():.2f} / {searched.mean():.2f}", shares])
     return lines
 
 
 HEADER = ["relief", "view", "tracer", "p95 / p99 (texels)", "stages before the hit: mean (p5 to p95)",
-          "stages paid: 8 hit stops / a stop at every stage", "instructions / the chain's: 8 hit stops / every stage"]
+          "stages paid: 8 hit stops / 8 stops placed for these rays / a stop at every stage", "instructions / the chain's: 8 hit stops / every stage"]
 
 
 def main(argv=None):

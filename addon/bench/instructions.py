@@ -52,7 +52,7 @@ def _variants():
                 (20, "cone", "conservative", 5, hit_stops(20), "secant", 0)}
 
 
-def _render_child(name, view, out):
+def _render_child(name, view, out, relief_name=RELIEF):
     """In the process under callgrind: build the scene and variant ``name``, render once."""
     import bpy
 
@@ -61,7 +61,7 @@ def _render_child(name, view, out):
     from .pom import _clear_scene, framed_camera, node_material, relief_named
 
     render.reset()
-    relief = relief_named(RELIEF)
+    relief = relief_named(relief_name)
     _clear_scene()
     plane = render.uv_plane(size=2.0, name="Relief")
     _, resolution = framed_camera("ortho", view, PIXELS)
@@ -95,8 +95,9 @@ def total_instructions(callgrind_out):
     raise ValueError(f"{callgrind_out}: no totals line")
 
 
-def measure(name, view=VIEW):
-    """Instructions per sample of variant ``name`` at ``view`` degrees (one process under callgrind)."""
+def measure(name, view=VIEW, relief=RELIEF):
+    """Instructions per sample of variant ``name`` at ``view`` degrees on ``relief`` (one process under
+    callgrind)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         raise ValueError("valgrind: not found on PATH; install it to count instructions")
@@ -104,7 +105,7 @@ def measure(name, view=VIEW):
         out, counts = os.path.join(folder, "render.json"), os.path.join(folder, "callgrind.out")
         command = [valgrind, "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
                    f"--callgrind-out-file={counts}", sys.executable, "-m", "bumpkit.addon.bench.instructions", "--child", name,
-                   "--view", str(view), "--out", out]
+                   "--view", str(view), "--relief", relief, "--out", out]
         done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if done.returncode:
             raise RuntimeError(f"variant {name!r} under callgrind failed:\n{done.stderr[-3000:]}")
@@ -118,11 +119,12 @@ def main(argv=None):
                                      description="Instructions per sample of the tracer's shaders (callgrind).")
     parser.add_argument("variants", nargs="*", help="names of the variants (default: all)")
     parser.add_argument("--view", type=float, default=VIEW, help="view angle in degrees (default 45)")
+    parser.add_argument("--relief", default=RELIEF, help=f"relief of the bench (default {RELIEF})")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        _render_child(args.child, args.view, args.out)
+        _render_child(args.child, args.view, args.out, args.relief)
         return 0
     known = _variants()
     names = args.variants or list(known)
@@ -131,7 +133,7 @@ def main(argv=None):
         raise SystemExit(f"variants={unknown!r}: allowed are {', '.join(map(repr, known))}")
     chain = None
     for name in names:
-        per_sample = measure(name, args.view)
+        per_sample = measure(name, args.view, args.relief)
         if name == "linear 32 + secant, one chain":
             chain = per_sample
         ratio = f" {per_sample / chain:.2f}" if chain else ""
