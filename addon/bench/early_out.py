@@ -13,7 +13,8 @@ against the chain's). Next to them the cone search (conservative cones) at the s
 Steps with which the cone bench reached linear's p95 and p99 on the scene (``CONE_EQUAL``), as one
 chain and with the branches after ``pom.hit_stops`` of its stages; and the linear branches with the
 cone skip (``pom.build``'s ``cone_skip``: the search starts below the first cone step, over the
-conservative cone map), after the 4 and the 8 hit stops, and with two cone steps after the 8.
+conservative cone map), after the 4 and the 8 hit stops, and with two cone steps after the 8 (the
+8 and the two cone steps also with POM alone).
 """
 
 from . import figure, markdown_table
@@ -38,8 +39,8 @@ def variants(scene):
     stops (``pom.early_out_stops``), the 4 of ``pom.hit_stops`` and its 8 (secant, and the POM
     interpolation alone); the cone search at ``CONE_EQUAL`` as one chain and with ``pom.hit_stops`` of its
     stages (secant, and POM alone); the linear branches with the cone skip after the 4 and the 8 hit
-    stops (secant, and the 8 with POM alone) and with two cone steps after the 8 (the last item of
-    a variant: the skip's cone steps)."""
+    stops (secant, and the 8 with POM alone) and with two cone steps after the 8 (secant, and POM
+    alone; the last item of a variant: the skip's cone steps)."""
     from ...node_groups.pom import early_out_stops, hit_stops
 
     steps, search, kind, least = LINEAR
@@ -50,7 +51,8 @@ def variants(scene):
             cone, (*cone, hit_stops(cone_steps)), (*cone, hit_stops(cone_steps), "pom"),
             *((steps, search, "conservative", least, stops, refinement, cone_steps)
               for stops, refinement, cone_steps in ((hit_stops(steps, 4), "secant", 1), (hit_stops(steps), "secant", 1),
-                                                    (hit_stops(steps), "secant", 2), (hit_stops(steps), "pom", 1))))
+                                                    (hit_stops(steps), "secant", 2), (hit_stops(steps), "pom", 1),
+                                                    (hit_stops(steps), "pom", 2))))
 
 
 def rows(quick):
@@ -75,7 +77,8 @@ COLUMNS = ((("linear", "first", "secant", 0), "linear branches, first stops (8, 
            (("linear", "hit 4", "secant", 1), "linear branches, cone skip, 4 hit stops"),
            (("linear", "hit", "secant", 1), "linear branches, cone skip, hit stops"),
            (("linear", "hit", "secant", 2), "linear branches, cone skip 2 steps, hit stops"),
-           (("linear", "hit", "pom", 1), "linear branches, cone skip, hit stops, POM only"))
+           (("linear", "hit", "pom", 1), "linear branches, cone skip, hit stops, POM only"),
+           (("linear", "hit", "pom", 2), "linear branches, cone skip 2 steps, hit stops, POM only"))
 
 
 def _key(r):

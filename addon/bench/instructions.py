@@ -46,6 +46,10 @@ def _variants():
             "cone skip, branches, 8 hit stops": (steps, search, "conservative", least, hit_stops(steps), "secant", 1),
             "cone skip 2 steps, branches, 8 hit stops":
                 (steps, search, "conservative", least, hit_stops(steps), "secant", 2),
+            "cone skip 2 steps, branches, 8 hit stops, POM only":
+                (steps, search, "conservative", least, hit_stops(steps), "pom", 2),
+            "cone skip 2 steps, branches, 8 stops placed for fBm 256² at 70°":
+                (steps, search, "conservative", least, (4, 5, 6, 7, 8, 10, 12, 16), "secant", 2),
             "cone search 16 (Min Steps 4), one chain": (16, "cone", "conservative", 4, (), "secant", 0),
             "cone search 24 (Min Steps 6), one chain": (24, "cone", "conservative", 6, (), "secant", 0),
             "cone search 20 (Min Steps 5), branches, 8 hit stops":
