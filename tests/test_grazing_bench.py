@@ -64,3 +64,20 @@ def test_the_best_stops_pay_fewest_stages_of_every_placement():
     least = min(grazing.stages_paid(searched, stops, 12).mean() for stops in itertools.combinations(range(1, 12), 3))
     assert grazing.stages_paid(searched, best, 12).mean() == pytest.approx(least)
     assert len(best) == 3 and all(1 <= k < 12 for k in best)
+
+
+def test_no_conservative_cone_is_wider_than_its_steepest_rise_allows():
+    """On a plane rising 0.25 per UV unit along U and along V the steepest rise is to the diagonal
+    neighbour (0.354 per UV unit: cones of at most 2.83), and an exact bake's cones are that wide
+    inside; a flat map allows the widest."""
+    from bumpkit.addon.core import cone
+
+    size = 32
+    rows, columns = np.mgrid[0:size, 0:size]
+    ramp = ((columns - rows + size) / (2 * size) * 0.5).astype(np.float32)  # rises to the right and up
+    bound = grazing.rising_slope_bound(ramp)
+    assert bound[5:-5, 5:-5] == pytest.approx(2 * 2 / np.sqrt(2), rel=1e-5)
+    baked = cone.cone_ratios(ramp, wrap=False, bilinear=False, exact_radius=size)  # every texel compared
+    assert (baked <= bound * (1 + 1e-5)).all()
+    assert baked[8:-8, 8:-8] == pytest.approx(bound[8:-8, 8:-8], rel=1e-4)
+    assert (grazing.rising_slope_bound(np.zeros((8, 8))) == cone.CONE_MAX).all()

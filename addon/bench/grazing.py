@@ -137,6 +137,10 @@ def tracers(image):
         for cone_steps in (1, 2, 3, 4) if kind == "conservative" else (1, 2):
             out[f"cone skip {cone_steps}, {kind}"] = ({"cone_skip": True, "sample_cone": cones,
                                                        "cone_skip_steps": cone_steps}, 3, cone_steps)
+    unblended = core.bilinear_sampler(cone_core.cone_ratios(image, wrap=False, bilinear=False), wrap=False)
+    for cone_steps in (1, 2):  # what the 3 × 3 narrowing for bilinear reads costs, and what it keeps safe
+        out[f"cone skip {cone_steps}, conservative, not narrowed to its 3 × 3 neighbours"] = (
+            {"cone_skip": True, "sample_cone": unblended, "cone_skip_steps": cone_steps}, 3, cone_steps)
     out["cone skip 2, conservative, 2 secant steps"] = ({"cone_skip": True, "sample_cone": conservative,
                                                          "cone_skip_steps": 2, "refine_steps": 2}, 2, 2)
     for coarse, secant in ((24, 4), (24, 5), (28, 4)):
@@ -147,6 +151,35 @@ def tracers(image):
             {"search": "cone", "sample_cone": conservative, "max_steps": cone_stages, "min_steps": cone_stages // 4},
             3, None)
     return out
+
+
+def rising_slope_bound(image):
+    """(S, S): the widest conservative cone a texel of ``image`` (S, S), row 0 on top, can have,
+    1 / its steepest rise to one of its 8 neighbours (UV units per unit of height, at most
+    ``cone.CONE_MAX``): the neighbour lies inside every wider cone. A relaxed cone may be wider where
+    the surface keeps rising beyond the neighbour."""
+    heights = np.asarray(image, np.float64)
+    size = heights.shape[0]
+    padded = np.pad(heights, 1, mode="edge")
+    rise = np.max([(padded[1 + dy: 1 + dy + size, 1 + dx: 1 + dx + size] - heights) * size / np.hypot(dy, dx)
+                   for dy, dx in cone_core.NEIGHBOURS], axis=0)
+    return np.minimum(1 / np.maximum(rise, 1 / cone_core.CONE_MAX), cone_core.CONE_MAX)
+
+
+def cone_line(name):
+    """One line of the cone table: medians of the rising-slope bound and of the bakes' ratios."""
+    image = relief_named(name).image
+    bakes = [rising_slope_bound(image), cone_core.cone_ratios(image, wrap=False, bilinear=False),
+             cone_core.cone_ratios(image, wrap=False),
+             cone_core.cone_ratios(image, wrap=False, kind="relaxed", exact_radius=RELAXED_RADIUS, bilinear=False),
+             cone_core.cone_ratios(image, wrap=False, kind="relaxed", exact_radius=RELAXED_RADIUS)]
+    bound = np.isclose(bakes[1], bakes[0], rtol=1e-4).mean()
+    return [name, *(f"{np.median(ratios):.3g}" for ratios in bakes), f"{100 * bound:.0f} %"]
+
+
+CONE_HEADER = ["relief", "median 1 / steepest rise to a neighbour", "conservative, not narrowed", "conservative",
+               f"relaxed within {RELAXED_RADIUS} texels, not narrowed", f"relaxed within {RELAXED_RADIUS} texels",
+               "texels whose conservative cone is the neighbour bound"]
 
 
 def scene_lines(name, view):
@@ -197,6 +230,8 @@ def main(argv=None):
     render.reset()
     lines = [line for name, view in scenes for line in scene_lines(name, view)]
     print(markdown_table(HEADER, lines))
+    print()
+    print(markdown_table(CONE_HEADER, [cone_line(name) for name in dict.fromkeys(name for name, _ in scenes)]))
     return 0
 
 
