@@ -6,7 +6,8 @@
 the CPU with one render thread, collecting only inside the path-tracing kernel
 (``*integrator_megakernel*``), so neither the machine's load nor the shader's compile, the scene's
 sync or Python count. The scene is the early-out bench's fBm 256² plane at 45° (orthographic,
-``PIXELS`` pixels, ``SAMPLES`` samples); the figure is the kernel's instructions over pixels ×
+``PIXELS`` pixels, ``SAMPLES`` samples; ``--view`` and ``--relief`` choose another of its views and
+reliefs); the figure is the kernel's instructions over pixels ×
 samples, and every variant's ratio to linear 32 + secant's chain. Needs ``valgrind`` on PATH; a
 variant takes about half a minute to two minutes (bpy starting under valgrind).
 """
