@@ -81,3 +81,24 @@ def test_no_conservative_cone_is_wider_than_its_steepest_rise_allows():
     assert (baked <= bound * (1 + 1e-5)).all()
     assert baked[8:-8, 8:-8] == pytest.approx(bound[8:-8, 8:-8], rel=1e-4)
     assert (grazing.rising_slope_bound(np.zeros((8, 8))) == cone.CONE_MAX).all()
+
+
+@pytest.mark.parametrize("name", ["flat", "constant 1", "spike"])
+def test_four_cone_steps_stay_finite_on_extreme_maps_at_89_degrees(name):
+    from bumpkit.addon.core import cone
+
+    image = {"flat": np.zeros((16, 16)), "constant 1": np.ones((16, 16)), "spike": np.zeros((16, 16))}[name]
+    if name == "spike":
+        image[8, 8] = 1.0
+    angle = np.radians(89.0)
+    rng = np.random.default_rng(0)
+    uv = rng.random((200, 2)).astype(np.float32)
+    view = np.tile(np.array([np.sin(angle), 0.0, np.cos(angle)], np.float32), (200, 1))
+    ratios = cone.cone_ratios(image, wrap=False)
+    with grazing._numpy_cone_steps(4):
+        traced = core.trace(core.bilinear_sampler(image, wrap=False), uv, view, depth=0.05, refinement="secant",
+                            refine_steps=3, clamp_uv=True, cone_skip=True, cone_skip_steps=4,
+                            sample_cone=core.bilinear_sampler(ratios, wrap=False))
+    assert np.isfinite(traced.uv).all() and np.isfinite(traced.height).all()
+    assert ((traced.height >= 0) & (traced.height <= 1)).all()
+    assert grazing.rising_slope_bound(image).min() > 0
