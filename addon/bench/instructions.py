@@ -6,7 +6,8 @@
 the CPU with one render thread, collecting only inside the path-tracing kernel
 (``*integrator_megakernel*``), so neither the machine's load nor the shader's compile, the scene's
 sync or Python count. The scene is the early-out bench's fBm 256² plane at 45° (orthographic,
-``PIXELS`` pixels, ``SAMPLES`` samples); the figure is the kernel's instructions over pixels ×
+``PIXELS`` pixels, ``SAMPLES`` samples; ``--view`` and ``--relief`` choose another of its views and
+reliefs); the figure is the kernel's instructions over pixels ×
 samples, and every variant's ratio to linear 32 + secant's chain. Needs ``valgrind`` on PATH; a
 variant takes about half a minute to two minutes (bpy starting under valgrind).
 """
@@ -45,19 +46,27 @@ def _variants():
             "cone skip, one chain": (steps, search, "conservative", least, (), "secant", 1),
             "cone skip, branches, 8 hit stops": (steps, search, "conservative", least, hit_stops(steps), "secant", 1),
             "cone skip 2 steps, branches, 8 hit stops":
-                (steps, search, "conservative", least, hit_stops(steps), "secant", 2)}
+                (steps, search, "conservative", least, hit_stops(steps), "secant", 2),
+            "cone skip 2 steps, branches, 8 hit stops, POM only":
+                (steps, search, "conservative", least, hit_stops(steps), "pom", 2),
+            "cone skip 2 steps, branches, 8 stops placed for fBm 256² at 70°":
+                (steps, search, "conservative", least, (4, 5, 6, 7, 8, 10, 12, 16), "secant", 2),
+            "cone search 16 (Min Steps 4), one chain": (16, "cone", "conservative", 4, (), "secant", 0),
+            "cone search 24 (Min Steps 6), one chain": (24, "cone", "conservative", 6, (), "secant", 0),
+            "cone search 20 (Min Steps 5), branches, 8 hit stops":
+                (20, "cone", "conservative", 5, hit_stops(20), "secant", 0)}
 
 
-def _render_child(name, view, out):
+def _render_child(name, view, out, relief_name=RELIEF):
     """In the process under callgrind: build the scene and variant ``name``, render once."""
     import bpy
 
     from .. import render
-    from .cone import _plain_uv
+    from .cone import _plain_uv, traced_image
     from .pom import _clear_scene, framed_camera, node_material, relief_named
 
     render.reset()
-    relief = relief_named(RELIEF)
+    relief = relief_named(relief_name)
     _clear_scene()
     plane = render.uv_plane(size=2.0, name="Relief")
     _, resolution = framed_camera("ortho", view, PIXELS)
@@ -69,7 +78,8 @@ def _render_child(name, view, out):
         plane.data.materials.append(material)
     else:
         steps, search, kind, least, stops, refinement, cone_skip = variant
-        node_material(plane, relief.blender_height(), steps, refinement, search=search, min_steps=least, stops=stops,
+        node_material(plane, traced_image(relief, search, kind), steps, refinement, search=search, min_steps=least,
+                      stops=stops,
                       cone_skip=relief.blender_cone_ratios(kind) if cone_skip else None,
                       cone_skip_steps=max(cone_skip, 1))
     scene = bpy.context.scene
@@ -90,8 +100,9 @@ def total_instructions(callgrind_out):
     raise ValueError(f"{callgrind_out}: no totals line")
 
 
-def measure(name, view=VIEW):
-    """Instructions per sample of variant ``name`` at ``view`` degrees (one process under callgrind)."""
+def measure(name, view=VIEW, relief=RELIEF):
+    """Instructions per sample of variant ``name`` at ``view`` degrees on ``relief`` (one process under
+    callgrind)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         raise ValueError("valgrind: not found on PATH; install it to count instructions")
@@ -99,7 +110,7 @@ def measure(name, view=VIEW):
         out, counts = os.path.join(folder, "render.json"), os.path.join(folder, "callgrind.out")
         command = [valgrind, "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
                    f"--callgrind-out-file={counts}", sys.executable, "-m", "bumpkit.addon.bench.instructions", "--child", name,
-                   "--view", str(view), "--out", out]
+                   "--view", str(view), "--relief", relief, "--out", out]
         done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if done.returncode:
             raise RuntimeError(f"variant {name!r} under callgrind failed:\n{done.stderr[-3000:]}")
@@ -113,11 +124,12 @@ def main(argv=None):
                                      description="Instructions per sample of the tracer's shaders (callgrind).")
     parser.add_argument("variants", nargs="*", help="names of the variants (default: all)")
     parser.add_argument("--view", type=float, default=VIEW, help="view angle in degrees (default 45)")
+    parser.add_argument("--relief", default=RELIEF, help=f"relief of the bench (default {RELIEF})")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        _render_child(args.child, args.view, args.out)
+        _render_child(args.child, args.view, args.out, args.relief)
         return 0
     known = _variants()
     names = args.variants or list(known)
@@ -126,7 +138,7 @@ def main(argv=None):
         raise SystemExit(f"variants={unknown!r}: allowed are {', '.join(map(repr, known))}")
     chain = None
     for name in names:
-        per_sample = measure(name, args.view)
+        per_sample = measure(name, args.view, args.relief)
         if name == "linear 32 + secant, one chain":
             chain = per_sample
         ratio = f" {per_sample / chain:.2f}" if chain else ""
