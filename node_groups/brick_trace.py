@@ -21,8 +21,9 @@ from .idioms import select
 
 STAGE_GROUP_NAME = "Bumpkit Brick Trace Stage"
 TRACED = core.TRACED
-TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=8, parameters=TRACED)
+TECHNIQUE = Technique("brick_trace", "Bumpkit Brick Trace", version=9, parameters=TRACED)
 SHORTCUT_STOPS = (0, 1)  # stops that test the first or the second piece at once (_entry_piece), before any stage
+QUICK_GO = "Quick 0"  # stop 0's quick test (_entry_piece): Cycles' tree asks it before "Go 0"
 # a shortcut's hit less than this below the height it starts from is left to the stages: a plane
 # met right there, or one the ray runs along (closing 0, which Cycles' division turns into fall 0)
 START_FALL = 1e-30
@@ -104,22 +105,28 @@ def _entry_piece(g, b, whole, low_planes, second=False):
     (classified ahead of the entry as a stage does), kept where the ray reaches it inside that
     same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
     elsewhere: a ray that leaves the piece first, rises with a plane steeper than itself or
-    reaches the bottom, and the stages decide), the hit height, the piece's brick id and mask
-    (so the brick is shaded without classifying the hit again) and the hit's world normal (not
-    normalised: the Principled BSDF it feeds normalises it).
+    reaches the bottom out of the piece, and the stages decide), "quick" (0 only where a quick
+    test already shows the hit in the piece; "go" is 0 there too but on the bottom), the hit height, the piece's
+    brick id and mask (so the brick is shaded without classifying the hit again) and the hit's
+    world normal (not normalised: the Principled BSDF it feeds normalises it).
     ``second``: besides, the same for the piece after it (:func:`_second_piece`), keys ending in " 1".
 
-    Lean for Cycles, where every pixel runs it: the piece is classified once, its plane is
-    ``K + slope·(cell position)``, and the hit is tested against the piece's rectangle in the
-    piece's own units instead of classifying the hit UV, both axes and the fall below the entry in
-    one vector; ``whole`` (the built counts are whole numbers, per axis) leaves out the tile border
-    a fractional count cuts its last cell at, and ``low_planes`` (Height Variance + Tilt > 1: a
-    brick top can reach height 0) adds the test of the bottom after the entry piece (in it, a fall
-    of less than 1 keeps the hit above 0). The ray starts above every plane (the tops are at most
-    1), so a plane met with the ray closing on it lies below the entry; a plane met right at the
-    entry is left to the stages (:data:`START_FALL`)."""
+    Lean for Cycles, where every pixel runs it: the piece is classified once and the quick test
+    needs no plane: the ray at the piece's lowest height (the mortar's, or the lowest a brick top
+    can reach, at least the bottom) still inside the piece's rectangle has met the plane in it,
+    since it started above (the tops are at most 1). Only the rays it leaves (a few in a hundred
+    at the sidebar's defaults) need "go", where the ray meets the plane ``K + slope·(cell
+    position)``, tested against the piece's rectangle in the piece's own units; both tests take
+    both axes and the height in one vector. ``whole`` (the built counts are whole numbers, per
+    axis) leaves out the tile border a fractional count cuts its last cell at, and
+    ``low_planes`` (Height Variance + Tilt > 1: a brick top can reach height 0) clamps the hit at
+    the bottom: a ray that reaches height 0 inside the piece ends there, on the same piece. A
+    plane met right at the entry is left to the stages (:data:`START_FALL`)."""
     first = _piece_ahead(g, b, None, whole, low_planes)
-    state = {"hit": first["hit"], "go": first["miss"], "id": first["id"], "mask": first["mask"],
+    hit = first["hit"]
+    if low_planes:  # the bottom where the plane lies below it or the ray never closes on it
+        hit = g.max(hit, 0.0) * g.greater(first["closing"], 0.0)
+    state = {"hit": hit, "go": first["miss"], "quick": first["quick"], "id": first["id"], "mask": first["mask"],
              "normal": _plane_normal(g, b, first, 0.0)}
     if second:
         state |= {f"{key} 1": value for key, value in _second_piece(g, b, first, whole, low_planes).items()}
@@ -152,8 +159,8 @@ def _plane_normal(g, b, piece, wall, along_x=0.0):
     ray (crossed along u where ``along_x``, else along v): ``core.exact_normal``."""
     t, b_, n = b["t"], b["b"], b["n"]
     if isinstance(wall, float):  # the plane (stop 0's: not normalised, the Principled BSDF normalises it)
-        tilted = g.vmath("MULTIPLY_ADD", t, piece["slope_u"] * (-b["depth"] * b["cx"]), n)
-        return g.vmath("MULTIPLY_ADD", b_, piece["slope_v"] * (-b["depth"] * b["cy"]), tilted)
+        tilted = g.vmath("MULTIPLY_ADD", t, piece["tilt_u"], n)
+        return g.vmath("MULTIPLY_ADD", b_, piece["tilt_v"], tilted)
     plane = 1.0 - wall
     sign_x, sign_y, _ = g.separate(b["signs"])  # the ray's direction along u and v: the wall faces back
     along_y = wall - along_x
@@ -168,24 +175,66 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     and the ray against its plane: its cell's id and mask, slopes, "below" (the plane's height
     less 1 at the ray's position there), "gap" (the plane less the ray there), "closing" (ray
     minus plane per unit of height), the hit height and "miss": 0 where that hit lies inside the
-    piece's rectangle below ``h_in`` (the ray closing on the plane), else 1 (see :func:`_entry_piece`)."""
-    entry = g.vmath("MULTIPLY_ADD", b["p"], (1.0 if h_in is None else h_in) - b["ref"], b["uv0"])
+    piece's rectangle below ``h_in`` (the ray closing on the plane), else 1 (see
+    :func:`_entry_piece`); at the entry besides "quick" (the quick test) and "tilt_u", "tilt_v"
+    (the plane's normal in the tangent frame: its slopes times −Depth · the cell counts).
+    ``b["rates"]`` holds 1 in z, the height lane of the rectangle tests."""
+    if h_in is None:  # Cycles folds the ray's offset away at the default Reference 1
+        entry = g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"]
+    else:
+        entry = g.vmath("MULTIPLY_ADD", b["p"], h_in - b["ref"], b["uv0"])
     # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
     ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
     fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"], cycles_only=True)
     in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
     mask = in_x * in_y
-    r0, a = slope_noise(g, brick_id, b["seed"])
+    # the noise's colour only: its x is the value the spec reads (White Noise hashes both alike)
+    _, a = slope_noise(g, brick_id, b["seed"])
+    r0, a_u, a_v = g.separate(a)
     # the brick top over the cell: K + lean·(fx, fy), lean = tilt·Tilt/2 per brick width with tilt
     # = 2a - 1 (core.piece_plane's ramp: |t|/2 + t/2 = max(t, 0), and Tilt/2·max(t, 0) = max(lean, 0)·width)
-    _, a_u, a_v = g.separate(a)
     per_u, per_v = b["half_tilt"] / b["bx_safe"], b["half_tilt"] / b["by_safe"]
     lean_u, lean_v = g.math("MULTIPLY_ADD", a_u, per_u * 2.0, -per_u), g.math("MULTIPLY_ADD", a_v, per_v * 2.0, -per_v)
+    slope_u, slope_v = mask * lean_u, mask * lean_v
+    # the hit in the piece's own units, (land − low) / width per axis (the rectangle [0, bx) or
+    # [bx, 1) across, [0, by) or [by, 1) up), and −fall / 2: inside the piece and below h_in (by
+    # less than 2: a hit past the bottom is the bottom's, on the same piece) where all three lie
+    # in [0, 1), i.e. their floors are 0 (vectors: fewer nodes)
+    brick = g.combine(in_x, in_y, 0.0)
+    bx, by = b["bx_safe"], b["by_safe"]
+    per_mortar_x, per_mortar_y = 1.0 / (1.0 - b["bx"]), 1.0 / (1.0 - b["by"])  # 0 where the mortar is 0 wide
+    per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(1.0 / bx - per_mortar_x, 1.0 / by - per_mortar_y, 0.0),
+                        g.combine(per_mortar_x, per_mortar_y, -0.5))
+    offset = g.vmath("MULTIPLY_ADD", brick, g.combine(b["bx"] * per_mortar_x, b["by"] * per_mortar_y, 0.0),
+                     g.combine(-b["bx"] * per_mortar_x, -b["by"] * per_mortar_y, -START_FALL))
+
+    def misses(land):  # 0 where ``land`` (x, y in the cell's units, the fall in z) lies in the piece
+        rest = g.vmath("FLOOR", g.vmath("MULTIPLY_ADD", land, per_width, offset))
+        miss = g.min(g.dot(rest, rest), 1.0)  # the floors are whole numbers
+        if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
+            border = g.math("MULTIPLY_ADD", parity, 0.5, b["border_x"]) - column
+            land_x, _, _ = g.separate(land)
+            miss = g.max(miss, select(g, b["rising_x"], g.greater(land_x, border), g.less(land_x, border)))
+        if not whole[1]:  # a fractional last row ends at v = 1
+            _, land_y, _ = g.separate(land)
+            miss = g.max(miss, g.greater(land_y, b["last_row"] - row))
+        return miss
+
+    piece = {"id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v}
+    if h_in is None:
+        # the quick test: the ray (from the classified point, a nudge ahead: the stage's piece)
+        # at the piece's lowest height, the mortar's or the lowest brick top (at least 0)
+        lowest_top = g.max(-(b["hv"] + b["half_tilt"] * 2.0), -1.0)
+        low = g.math("MULTIPLY_ADD", mask, lowest_top + b["mortar_depth"], -b["mortar_depth"])
+        piece["quick"] = misses(g.vmath("MULTIPLY_ADD", low, b["rates"], g.combine(fx, fy, 0.0)))
+        # the normal's tilts (its slopes times −Depth · the cell counts), from the noise at once
+        scale_u, scale_v = -b["depth"] * b["cx"], -b["depth"] * b["cy"]
+        piece["tilt_u"] = mask * g.math("MULTIPLY_ADD", a_u, per_u * (2.0 * scale_u), -per_u * scale_u)
+        piece["tilt_v"] = mask * g.math("MULTIPLY_ADD", a_v, per_v * (2.0 * scale_v), -per_v * scale_v)
     sign_x, sign_y, _ = g.separate(b["signs"])
     at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
     at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
-    slope_u, slope_v = mask * lean_u, mask * lean_v
     # the plane's height less 1 there: slope·at − max(slope, 0)·(bx, by) − Height Variance·r0 on a
     # brick (mask·max(lean, 0) = max(slope, 0)), −Mortar Depth on the mortar
     lift = g.math("MULTIPLY_ADD", mask, g.math("MULTIPLY_ADD", r0, -b["hv"], b["mortar_depth"]), -b["mortar_depth"])
@@ -194,31 +243,11 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     gap = below if h_in is None else below + (1.0 - h_in)
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
     fall = gap / closing  # the hit height less h_in; a hit only where closing > 0 (then fall ≤ 0)
-    # the hit in the piece's own units, (land − low) / width per axis (the rectangle [0, bx) or
-    # [bx, 1) across, [0, by) or [by, 1) up), and −fall: inside the piece and below h_in
-    # (closing > 0) where all three lie in [0, 1), i.e. their floors are 0 (vectors: fewer nodes)
-    land = g.vmath("MULTIPLY_ADD", fall, b["rates"], g.combine(at_x, at_y, fall))  # (land_x, land_y, fall)
-    brick = g.combine(in_x, in_y, 0.0)
-    bx, by = b["bx_safe"], b["by_safe"]
-    per_mortar_x, per_mortar_y = 1.0 / (1.0 - b["bx"]), 1.0 / (1.0 - b["by"])  # 0 where the mortar is 0 wide
-    per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(1.0 / bx - per_mortar_x, 1.0 / by - per_mortar_y, 0.0),
-                        g.combine(per_mortar_x, per_mortar_y, -1.0))
-    offset = g.vmath("MULTIPLY_ADD", brick, g.combine(b["bx"] * per_mortar_x, b["by"] * per_mortar_y, 0.0),
-                     g.combine(-b["bx"] * per_mortar_x, -b["by"] * per_mortar_y, -START_FALL))
-    rest = g.vmath("FLOOR", g.vmath("MULTIPLY_ADD", land, per_width, offset))
-    miss = g.min(g.dot(rest, rest), 1.0)  # the floors are whole numbers
-    if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
-        border = g.math("MULTIPLY_ADD", parity, 0.5, b["border_x"]) - column
-        land_x, _, _ = g.separate(land)
-        miss = g.max(miss, select(g, b["rising_x"], g.greater(land_x, border), g.less(land_x, border)))
-    if not whole[1]:  # a fractional last row ends at v = 1
-        _, land_y, _ = g.separate(land)
-        miss = g.max(miss, g.greater(land_y, b["last_row"] - row))
+    miss = misses(g.vmath("MULTIPLY_ADD", fall, b["rates"], g.combine(at_x, at_y, 0.0)))  # (land_x, land_y, fall)
     hit = (1.0 if h_in is None else h_in) + fall
-    if low_planes and h_in is not None:  # a hit at or below height 0 is the bottom's (from the entry: −fall < 1)
+    if low_planes and h_in is not None:  # a hit at or below height 0 is the bottom's (from the entry: clamped)
         miss = g.max(miss, 1.0 - g.greater(hit, 0.0))
-    return {"hit": hit, "miss": miss, "id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v,
-            "below": below, "gap": gap, "closing": closing}
+    return piece | {"hit": hit, "miss": miss, "below": below, "gap": gap, "closing": closing}
 
 
 def _cycles_bitangent(g, n, t, uv_map):
@@ -247,9 +276,10 @@ def _parallax(g, view, t, b, n, depth):
     return g.scale(g.combine(g.dot(view, t), g.dot(view, b), 0.0), depth / z)  # one node for both products
 
 
-def _ray_preamble(g, p, cx, cy, cell_size, nudge_step, whole_x):
-    """Per ray (``core.walk``'s preamble): the cell rates and the directions the walk needs."""
-    rates = p * cell_size
+def _ray_preamble(g, p, cx, cy, cell_size, nudge_step, whole_x, height_lane=False):
+    """Per ray (``core.walk``'s preamble): the cell rates and the directions the walk needs;
+    ``height_lane``: the rates hold 1 in z (the shortcuts' rectangle tests read the fall there)."""
+    rates = g.vmath("MULTIPLY_ADD", p, cell_size, (0.0, 0.0, 1.0)) if height_lane else p * cell_size
     rate_x, rate_y, _ = g.separate(rates)
     rising_x, rising_y = g.less(rate_x, 0.0), g.less(rate_y, 0.0)
     # the nudge ahead along the ray, ±NUDGE cells where the ray moves along the axis (core.walk's
@@ -347,7 +377,8 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
         # the frame every pixel runs in Cycles: its bitangent without the Normal Map node (the
         # stages keep the frame EEVEE shares; the two are equal up to float rounding)
         b_cycles = _cycles_bitangent(g, n, t, uv_map)
-        fast = _ray_preamble(g, _parallax(g, view, t, b_cycles, n, depth), cx, cy, cell_size, nudge_step, whole_x)
+        fast = _ray_preamble(g, _parallax(g, view, t, b_cycles, n, depth), cx, cy, cell_size, nudge_step, whole_x,
+                             height_lane=True)
         entry_inputs = {**shared, **fast, "nudge_step": nudge_step, "cell_size": cell_size,
                         "mortar_depth": g.input("Mortar Depth"), "t": t, "b": b_cycles, "n": n, "depth": depth}
         shortcuts = g.call(f"{STAGE_GROUP_NAME} Entry", {"whole": whole, "low_planes": low_planes,
@@ -356,12 +387,15 @@ def build(tree, height, *, cell_steps=core.CELL_STEPS.default, shadow_steps=0, u
     walked, done = start, 0
     for k in (*stops, cell_steps):  # the stages up to each stop, and the hit as it stands there
         if k in shortcut_stops:
-            state = {key: shortcuts[key + ("" if k == 0 else f" {k}")] for key in ("hit", "go", "id", "mask", "normal")}
+            keys = ("hit", "go", "id", "mask", "normal", *(("quick",) if k == 0 else ()))
+            state = {key: shortcuts[key + ("" if k == 0 else f" {k}")] for key in keys}
             uv_hit = g.vmath("MULTIPLY_ADD", fast["p"], state["hit"] - ref, uv0)
             shadow = (pom._self_shadow(g, reads, frame, depth, None, uv_hit, state["hit"], shadow_steps)
                       if shadow_steps else 1.0)
             values = {f"UV {k}": uv_hit, f"Normal {k}": state["normal"], f"Shadow {k}": shadow,
                       f"Go {k}": state["go"], f"ID {k}": state["id"], f"Mask {k}": state["mask"]}
+            if k == 0:
+                values[QUICK_GO] = state["quick"]
         else:
             walked = g.repeat(k - done, STAGE_GROUP_NAME, {}, _stage, state={key: walked[key] for key in start},
                               shared=shared)
@@ -398,6 +432,8 @@ def _stop_outputs(k, shadow_steps):
     if k in SHORTCUT_STOPS:  # the piece classified once: its brick is shaded without classifying the hit UV
         outputs += [(f"ID {k}", "NodeSocketFloat", "brick id of the hit piece"),
                     (f"Mask {k}", "NodeSocketFloat", "1 where the hit piece is a brick, 0 on mortar")]
+    if k == 0:
+        outputs.append((QUICK_GO, "NodeSocketFloat", "0 where a quick test finds the hit in the entry piece, else 1"))
     return outputs
 
 

@@ -288,13 +288,22 @@ def _early_out(g, trace, stops, shade, self_shadow, last):
     """Cycles' shader of either tracer built with ``stops`` (``pom.early_out_shader``): the brick
     shaded at each stop's hit, ``last`` the brick shaded at the tracer's own hit (after every
     stage); a shading point runs the stages up to the first stop after its hit and one shading
-    of the brick."""
-    def shaded(k):
+    of the brick. The exact tracer's stop 0 asks its quick test first (``brick_trace.QUICK_GO``)
+    and "Go 0" only where that cannot tell, each with a Principled BSDF of the same hit: the
+    second reads the normal normalised, so that Cycles does not merge the two (a BSDF under both
+    branches would run, with "Go 0", at every shading point)."""
+    from .brick_trace import QUICK_GO
+
+    def shaded(k, normalised=False):
         piece = (g.out(trace, f"ID {k}"), g.out(trace, f"Mask {k}")) if f"ID {k}" in trace.outputs else None
-        return shade(g.out(trace, f"UV {k}"), g.out(trace, f"Normal {k}"),
+        normal = g.out(trace, f"Normal {k}")
+        return shade(g.out(trace, f"UV {k}"), g.normalize(normal) if normalised else normal,
                      g.out(trace, f"Shadow {k}") if self_shadow else None, piece)[0]
 
-    return early_out_shader(g, trace, stops, shaded, last)
+    if QUICK_GO not in trace.outputs or stops[:1] != (0,):
+        return early_out_shader(g, trace, stops, shaded, last)
+    exact = early_out_shader(g, trace, stops, lambda k: shaded(k, normalised=k == 0), last)
+    return g.out(g.node("ShaderNodeMixShader", {0: g.out(trace, QUICK_GO), 1: shaded(0), 2: exact}), "Shader")
 
 
 def _piece_color(g, name, brick_id, mask, brick_values):

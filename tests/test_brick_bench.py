@@ -74,8 +74,10 @@ def test_instruction_cases_cut_the_walls_cycles_tree_where_they_say(addon, monke
     assert surface("stop0").bl_idname == "ShaderNodeBsdfPrincipled" and not plain(surface("stop0"))
     tree, first = surface("wall"), surface("stop0_test")
     assert tree.bl_idname == first.bl_idname == "ShaderNodeMixShader"
-    assert first.inputs[0].links[0].from_socket.name == "Go 0" and plain(first.inputs[2].links[0].from_node)
-    second = surface("stops01_test").inputs[2].links[0].from_node
+    assert first.inputs[0].links[0].from_socket.name == "Quick 0" and plain(first.inputs[2].links[0].from_node)
+    exact = surface("stop0_exact").inputs[2].links[0].from_node
+    assert exact.inputs[0].links[0].from_socket.name == "Go 0" and plain(exact.inputs[2].links[0].from_node)
+    second = surface("stops01_test").inputs[2].links[0].from_node.inputs[2].links[0].from_node
     assert second.inputs[0].links[0].from_socket.name == "Go 1" and plain(second.inputs[2].links[0].from_node)
     assert not plain(tree.inputs[2].links[0].from_node.inputs[2].links[0].from_node)
     chain = built["chain"].node_tree

@@ -10,6 +10,7 @@ from bumpkit import render
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import brick_trace
+from bumpkit.node_groups.brick_trace import QUICK_GO
 from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
@@ -226,7 +227,7 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
             facs.append(mix.inputs[0].links[0].from_socket.name)
             assert mix.inputs[1].links[0].from_node.bl_idname == "ShaderNodeBsdfPrincipled"
             mix = mix.inputs[2].links[0].from_node
-        assert facs == [f"Go {k}" for k in stops]
+        assert facs == [QUICK_GO, *(f"Go {k}" for k in stops)]
         assert mix == outputs["EEVEE"].inputs["Surface"].links[0].from_node  # the last stage's
         # where the rays hit: the numpy reference fed the rendered surface UVs (no AOV of the
         # material's own, so Cycles compiles the branches without forcing every stage)
@@ -294,6 +295,41 @@ def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_pl
     facing = np.abs((result.aovs["normal_1"] * result.aovs["geometry"]).sum(-1))[kept]
     walls = facing < 1e-4
     assert 0.2 < walls.mean() < 0.9, walls.mean()  # side walls and planes
+
+
+LOW = dict(bricks_x=4, bricks_y=8, mortar=0.125, tilt=1.0, height_variance=1.0, seed=4)
+
+
+@pytest.mark.parametrize("values", [VALUES, LOW], ids=["bricks", "low tops"])
+def test_cycles_quick_entry_test_keeps_only_first_stage_hits_and_leaves_a_few_to_go_0(values):
+    """Where "Quick 0" is 0 (the ray at the entry piece's lowest height still inside the piece)
+    the ray hits in the entry piece: the chain hits in its first stage and "UV 0" is its traced
+    UV, up to float rounding, with tops that reach below height 0 also where the chain ends on the
+    bottom there ("Go 0" is 0 there but on the bottom). It keeps most of the rays "Go 0" keeps,
+    not all."""
+    plane = sunlit_wall(60.0)
+    options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **values)
+    if early_out_self_shadow(lambda: brick_wall_material("Quick", obj=plane, **options), "exact brick", 12, 0) is None:
+        return  # no early-out tree on this Blender (checked)
+    material = brick_wall_material("Quick", obj=plane, **options)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and QUICK_GO in n.outputs)
+    aovs = {QUICK_GO: "VALUE", "Go 0": "VALUE", "UV 0": "COLOR", "UV": "COLOR", "Height": "VALUE",
+            "Cell Steps": "VALUE"}
+    names = {output: output.lower().replace(" ", "_") for output in aovs}
+    for output, name in names.items():
+        render.aov_output(material.node_tree, tracer.outputs[output], name)
+    result = render.render(resolution=(48, 48), aovs={names[output]: kind for output, kind in aovs.items()})
+    image = {output: result.aovs[name] for output, name in names.items()}
+    covered = result.alpha > 0.5
+    quick = covered & (image[QUICK_GO] < 0.5)
+    kept = covered & (image["Go 0"] < 0.5)
+    assert (image["Cell Steps"][quick] == 1.0).all()
+    assert (image["Go 0"][quick & (image["Height"] > 0.0)] == 0.0).all()
+    assert 0.5 < (quick & kept).sum() / kept.sum() < 1.0, ((quick & kept).sum(), kept.sum())
+    error = np.abs(image["UV 0"][..., :2] - image["UV"][..., :2]).max(-1)[quick]
+    assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
+    if values is LOW:  # some of them end on the bottom, on the entry piece
+        assert (image["Height"][quick] == 0.0).any()
 
 
 def _tree_renders_the_one_chain_image(plane, name, options):

@@ -27,8 +27,9 @@ SAMPLES = (1, 9)
 CASES = {
     "principled": "a plain Principled BSDF",
     "untraced": "brick colour untraced (brick group at the surface UV, Principled)",
-    "stop0": 'stop 0 alone (its hit shaded, no "Go 0" test)',
-    "stop0_test": 'stop 0 and its "Go 0" test, a plain BSDF for the rest',
+    "stop0": "stop 0 alone (its hit shaded, no test)",
+    "stop0_test": 'stop 0 and its quick test ("Quick 0"), a plain BSDF for the rest',
+    "stop0_exact": 'stop 0 and both its tests ("Quick 0", "Go 0"), a plain BSDF for the rest',
     "stops01_test": "stops 0 and 1 and their tests, a plain BSDF for the rest",
     "wall": "early-out tree (the wall)",
     "chain": "one chain of five stages",
@@ -38,6 +39,15 @@ CASES = {
 def _cycles_output(material):
     return next(n for n in material.node_tree.nodes
                 if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "CYCLES")
+
+
+def _mixes(output):
+    """The Mix Shaders of Cycles' early-out tree from ``output`` on, each the next one's second input."""
+    mixes, node = [], output.inputs["Surface"].links[0].from_node
+    while node.bl_idname == "ShaderNodeMixShader":
+        mixes.append(node)
+        node = node.inputs[2].links[0].from_node
+    return mixes
 
 
 def _plain_bsdf(tree):
@@ -76,13 +86,15 @@ def build(case, plane):
         material.name = case
         tree = material.node_tree
         output = _cycles_output(material)
-        stop0 = output.inputs["Surface"].links[0].from_node  # Mix Shader: factor "Go 0", 1: stop 0's BSDF
+        mixes = _mixes(output)  # the first: factor "Quick 0", 1: stop 0's BSDF
         if case == "stop0":
-            tree.links.new(stop0.inputs[1].links[0].from_socket, output.inputs["Surface"])
+            tree.links.new(mixes[0].inputs[1].links[0].from_socket, output.inputs["Surface"])
         elif case == "stop0_test":
-            tree.links.new(_plain_bsdf(tree), stop0.inputs[2])
-        elif case == "stops01_test":
-            tree.links.new(_plain_bsdf(tree), stop0.inputs[2].links[0].from_node.inputs[2])
+            tree.links.new(_plain_bsdf(tree), mixes[0].inputs[2])
+        elif case in ("stop0_exact", "stops01_test"):
+            factor = "Go 0" if case == "stop0_exact" else "Go 1"
+            mix = next(m for m in mixes if m.inputs[0].links[0].from_socket.name == factor)
+            tree.links.new(_plain_bsdf(tree), mix.inputs[2])
         elif case == "chain":
             eevee = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.target == "EEVEE")
             tree.links.new(eevee.inputs["Surface"].links[0].from_socket, output.inputs["Surface"])
