@@ -135,12 +135,12 @@ def _entry_piece(g, b, whole, low_planes, second=False):
 
 def _second_piece(g, b, first, whole, low_planes):
     """The shortcut after a miss of :func:`_entry_piece`: where the first stage leaves the entry
-    piece (its own nodes) the ray enters the next piece, classified there once; kept ("go" 0)
+    piece (:func:`_entry_exit`) the ray enters the next piece, classified there once; kept ("go" 0)
     where the ray left the entry piece above its plane and above the bottom (else the stages
     decide) and meets the next piece: on its side wall where the piece's plane lies at or above
     the ray there (the hit the stage's nudge inside, the wall's normal), else on its plane inside
     its rectangle as :func:`_entry_piece` tests it — what the second stage finds."""
-    h_exit, drop_x, drop_y = _piece_exit(g, 1.0, b)
+    h_exit, drop_x, drop_y = _entry_exit(g, b, first) if all(whole) else _piece_exit(g, 1.0, b)
     above_first = g.math("MULTIPLY_ADD", h_exit - 1.0, first["closing"], -first["below"])  # ray − plane at the exit
     left = g.greater(above_first, 0.0) * g.greater(h_exit, 0.0) * g.less(first["below"], 0.0)
     h_entered = (h_exit - 1.0) + 1.0  # the stage's next height, rounded as the stages' state is
@@ -154,13 +154,29 @@ def _second_piece(g, b, first, whole, low_planes):
             "normal": _plane_normal(g, b, piece, wall, along_x)}
 
 
+def _entry_exit(g, b, first):
+    """:func:`_piece_exit` from the entry (height 1) with whole counts, read from the entry
+    piece's classification (``first``: its position in the cell and its rectangle's flags): the
+    next line ahead per axis is the rectangle's side the ray runs to, so the distance to it is
+    taken in the cell's own units (the stage takes it from the tile's: the same up to rounding)."""
+    rising = g.combine(b["rising_x"], b["rising_y"], 0.0)
+    brick_share = g.combine(b["bx"], b["by"], 0.0)
+    # the side ahead: rising (towards larger positions) the brick's end or the cell's, falling its start or the brick's end
+    towards = g.vmath("MULTIPLY_ADD", rising, brick_share * 2.0 - 1.0, 0.0 - brick_share)
+    start = g.vmath("MULTIPLY_ADD", rising, 1.0 - brick_share, brick_share)
+    ahead = g.vmath("MULTIPLY_ADD", first["brick"], towards, start)
+    distance = g.vmath("ABSOLUTE", ahead - first["cell"]) + core.NUDGE
+    drop_x, drop_y, _ = g.separate(distance / g.combine(b["speed_x"], b["speed_y"], 1.0))
+    return g.max(1.0 - g.min(drop_x, drop_y), 0.0), drop_x, drop_y
+
+
 def _plane_normal(g, b, piece, wall, along_x=0.0):
     """The world normal of ``piece``'s plane, or where ``wall`` is 1 of its side wall facing the
     ray (crossed along u where ``along_x``, else along v): ``core.exact_normal``."""
     t, b_, n = b["t"], b["b"], b["n"]
     if isinstance(wall, float):  # the plane (stop 0's: not normalised, the Principled BSDF normalises it)
-        tilted = g.vmath("MULTIPLY_ADD", t, piece["tilt_u"], n)
-        return g.vmath("MULTIPLY_ADD", b_, piece["tilt_v"], tilted)
+        tilt = g.vmath("MULTIPLY_ADD", t, piece["tilt_u"], g.scale(b_, piece["tilt_v"]))
+        return g.vmath("MULTIPLY_ADD", tilt, piece["mask"], n)  # the mortar's is n itself
     plane = 1.0 - wall
     sign_x, sign_y, _ = g.separate(b["signs"])  # the ray's direction along u and v: the wall faces back
     along_y = wall - along_x
@@ -176,8 +192,9 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     less 1 at the ray's position there), "gap" (the plane less the ray there), "closing" (ray
     minus plane per unit of height), the hit height and "miss": 0 where that hit lies inside the
     piece's rectangle below ``h_in`` (the ray closing on the plane), else 1 (see
-    :func:`_entry_piece`); at the entry besides "quick" (the quick test) and "tilt_u", "tilt_v"
-    (the plane's normal in the tangent frame: its slopes times −Depth · the cell counts).
+    :func:`_entry_piece`); at the entry besides "quick" (the quick test), "tilt_u", "tilt_v" (a
+    brick's normal in the tangent frame: its slopes times −Depth · the cell counts, before the
+    mask), "cell" (the classified point's position in the cell) and "brick" (its rectangle's flags).
     ``b["rates"]`` holds 1 in z, the height lane of the rectangle tests."""
     if h_in is None:  # Cycles folds the ray's offset away at the default Reference 1
         entry = g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"]
@@ -227,11 +244,12 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
         # at the piece's lowest height, the mortar's or the lowest brick top (at least 0)
         lowest_top = g.max(-(b["hv"] + b["half_tilt"] * 2.0), -1.0)
         low = g.math("MULTIPLY_ADD", mask, lowest_top + b["mortar_depth"], -b["mortar_depth"])
-        piece["quick"] = misses(g.vmath("MULTIPLY_ADD", low, b["rates"], g.combine(fx, fy, 0.0)))
-        # the normal's tilts (its slopes times −Depth · the cell counts), from the noise at once
+        piece["cell"], piece["brick"] = g.combine(fx, fy, 0.0), brick
+        piece["quick"] = misses(g.vmath("MULTIPLY_ADD", low, b["rates"], piece["cell"]))
+        # a brick's normal tilts (its slopes times −Depth · the cell counts), from the noise at once
         scale_u, scale_v = -b["depth"] * b["cx"], -b["depth"] * b["cy"]
-        piece["tilt_u"] = mask * g.math("MULTIPLY_ADD", a_u, per_u * (2.0 * scale_u), -per_u * scale_u)
-        piece["tilt_v"] = mask * g.math("MULTIPLY_ADD", a_v, per_v * (2.0 * scale_v), -per_v * scale_v)
+        piece["tilt_u"] = g.math("MULTIPLY_ADD", a_u, per_u * (2.0 * scale_u), -per_u * scale_u)
+        piece["tilt_v"] = g.math("MULTIPLY_ADD", a_v, per_v * (2.0 * scale_v), -per_v * scale_v)
     sign_x, sign_y, _ = g.separate(b["signs"])
     at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
     at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
