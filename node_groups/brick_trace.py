@@ -106,9 +106,10 @@ def _entry_piece(g, b, whole, low_planes, second=False):
     same piece — what the first stage finds, up to float rounding. Returns "go" 0 there (1
     elsewhere: a ray that leaves the piece first, rises with a plane steeper than itself or
     reaches the bottom out of the piece, and the stages decide), "quick" (0 only where a quick
-    test already shows the hit in the piece; "go" is 0 there too but on the bottom), the hit height, the piece's
-    brick id and mask (so the brick is shaded without classifying the hit again) and the hit's
-    world normal (not normalised: the Principled BSDF it feeds normalises it).
+    test already shows the hit in the piece; "go" is 0 there too unless the ray ends on the
+    bottom), the hit height, the piece's brick id and mask (so the brick is shaded without
+    classifying the hit again) and the hit's world normal (not normalised: the Principled BSDF it
+    feeds normalises it).
     ``second``: besides, the same for the piece after it (:func:`_second_piece`), keys ending in " 1".
 
     Lean for Cycles, where every pixel runs it: the piece is classified once and the quick test

@@ -303,18 +303,19 @@ LOW = dict(bricks_x=4, bricks_y=8, mortar=0.125, tilt=1.0, height_variance=1.0, 
 @pytest.mark.parametrize("values", [VALUES, LOW], ids=["bricks", "low tops"])
 def test_cycles_quick_entry_test_keeps_only_first_stage_hits_and_leaves_a_few_to_go_0(values):
     """Where "Quick 0" is 0 (the ray at the entry piece's lowest height still inside the piece)
-    the ray hits in the entry piece: the chain hits in its first stage and "UV 0" is its traced
-    UV, up to float rounding, with tops that reach below height 0 also where the chain ends on the
-    bottom there ("Go 0" is 0 there but on the bottom). It keeps most of the rays "Go 0" keeps,
-    not all."""
+    the ray hits in the entry piece: the chain hits in its first stage, and "UV 0" and "Normal 0"
+    are its traced UV and normal, up to float rounding, on brick tops and on the mortar's floor (a
+    shallow wall, so that rays reach it), with tops that reach below height 0 also where the chain
+    ends on the bottom there ("Go 0" is 0 there but on the bottom). It keeps most of the rays "Go
+    0" keeps, not all."""
     plane = sunlit_wall(60.0)
-    options = dict(depth=DEPTH, tracing="exact", cell_steps=12, **values)
+    options = dict(depth=0.01, tracing="exact", cell_steps=12, **values)
     if early_out_self_shadow(lambda: brick_wall_material("Quick", obj=plane, **options), "exact brick", 12, 0) is None:
         return  # no early-out tree on this Blender (checked)
     material = brick_wall_material("Quick", obj=plane, **options)
     tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and QUICK_GO in n.outputs)
     aovs = {QUICK_GO: "VALUE", "Go 0": "VALUE", "UV 0": "COLOR", "UV": "COLOR", "Height": "VALUE",
-            "Cell Steps": "VALUE"}
+            "Cell Steps": "VALUE", "Normal 0": "COLOR", "Normal": "COLOR", "Mask 0": "VALUE"}
     names = {output: output.lower().replace(" ", "_") for output in aovs}
     for output, name in names.items():
         render.aov_output(material.node_tree, tracer.outputs[output], name)
@@ -328,6 +329,10 @@ def test_cycles_quick_entry_test_keeps_only_first_stage_hits_and_leaves_a_few_to
     assert 0.5 < (quick & kept).sum() / kept.sum() < 1.0, ((quick & kept).sum(), kept.sum())
     error = np.abs(image["UV 0"][..., :2] - image["UV"][..., :2]).max(-1)[quick]
     assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
+    normal = image["Normal 0"] / np.maximum(np.linalg.norm(image["Normal 0"], axis=-1, keepdims=True), 1e-30)
+    normal_error = np.abs(normal - image["Normal"]).max(-1)[quick]
+    assert normal_error.max() < 1e-5, (np.sort(normal_error)[-5:], (normal_error > 1e-5).sum())
+    assert (image["Mask 0"][quick] == 0.0).any() and (image["Mask 0"][quick] == 1.0).any()
     if values is LOW:  # some of them end on the bottom, on the entry piece
         assert (image["Height"][quick] == 0.0).any()
 
