@@ -166,7 +166,7 @@ def _entry_exit(g, b, first):
     towards = g.vmath("MULTIPLY_ADD", rising, brick_share * 2.0 - 1.0, 0.0 - brick_share)
     start = g.vmath("MULTIPLY_ADD", rising, 1.0 - brick_share, brick_share)
     ahead = g.vmath("MULTIPLY_ADD", first["brick"], towards, start)
-    distance = g.vmath("ABSOLUTE", ahead - first["cell"]) + core.NUDGE
+    distance = g.vmath("ABSOLUTE", ahead - first["cell"])  # from the entry (the stage: a nudge ahead, plus the nudge)
     drop_x, drop_y, _ = g.separate(distance / g.combine(b["speed_x"], b["speed_y"], 1.0))
     return g.max(1.0 - g.min(drop_x, drop_y), 0.0), drop_x, drop_y
 
@@ -197,12 +197,13 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     brick's normal in the tangent frame: its slopes times −Depth · the cell counts, before the
     mask), "cell" (the classified point's position in the cell) and "brick" (its rectangle's flags).
     ``b["rates"]`` holds 1 in z, the height lane of the rectangle tests."""
-    if h_in is None:  # Cycles folds the ray's offset away at the default Reference 1
-        entry = g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"]
-    else:
+    if h_in is None:
+        # the entry itself, wrapped as the brick group wraps the surface UV (no nudge: the tests
+        # keep a nudge's margin instead); Cycles folds the ray's offset away at the default Reference 1
+        ahead = g.vmath("FRACTION", g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"])
+    else:  # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
         entry = g.vmath("MULTIPLY_ADD", b["p"], h_in - b["ref"], b["uv0"])
-    # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
-    ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
+        ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
     fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"], cycles_only=True)
     in_x, in_y = g.less(fx, b["bx"]), g.less(fy, b["by"])
@@ -216,33 +217,32 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     lean_u, lean_v = g.math("MULTIPLY_ADD", a_u, per_u * 2.0, -per_u), g.math("MULTIPLY_ADD", a_v, per_v * 2.0, -per_v)
     slope_u, slope_v = mask * lean_u, mask * lean_v
     # the hit in the piece's own units, (land − low) / width per axis (the rectangle [0, bx) or
-    # [bx, 1) across, [0, by) or [by, 1) up), and −fall / 2: inside the piece and below h_in (by
-    # less than 2: a hit past the bottom is the bottom's, on the same piece) where all three lie
-    # in [0, 1), i.e. their floors are 0 (vectors: fewer nodes)
+    # [bx, 1) across, [0, by) or [by, 1) up, at the entry a nudge narrower on each side), and
+    # −fall / 2: inside the piece and below h_in (by less than 2: a hit past the bottom is the
+    # bottom's, on the same piece) where all three lie in [0, 1), i.e. their floors are 0
+    # (vectors: fewer nodes)
     brick = g.combine(in_x, in_y, 0.0)
-    bx, by = b["bx_safe"], b["by_safe"]
-    per_mortar_x, per_mortar_y = 1.0 / (1.0 - b["bx"]), 1.0 / (1.0 - b["by"])  # 0 where the mortar is 0 wide
-    per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(1.0 / bx - per_mortar_x, 1.0 / by - per_mortar_y, 0.0),
-                        g.combine(per_mortar_x, per_mortar_y, -0.5))
-    offset = g.vmath("MULTIPLY_ADD", brick, g.combine(b["bx"] * per_mortar_x, b["by"] * per_mortar_y, 0.0),
-                     g.combine(-b["bx"] * per_mortar_x, -b["by"] * per_mortar_y, -START_FALL))
+    margin = core.NUDGE if h_in is None else 0.0
+    per_width, offset = _piece_units(g, b, brick, margin)
 
     def misses(land):  # 0 where ``land`` (x, y in the cell's units, the fall in z) lies in the piece
         rest = g.vmath("FLOOR", g.vmath("MULTIPLY_ADD", land, per_width, offset))
         miss = g.min(g.dot(rest, rest), 1.0)  # the floors are whole numbers
-        if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units)
+        if not whole[0]:  # the tile border cuts the last cell (core.walk's border_x, in the cell's units), ahead
             border = g.math("MULTIPLY_ADD", parity, 0.5, b["border_x"]) - column
+            if margin:
+                border = border + g.math("MULTIPLY_ADD", b["rising_x"], -2.0 * margin, margin)
             land_x, _, _ = g.separate(land)
             miss = g.max(miss, select(g, b["rising_x"], g.greater(land_x, border), g.less(land_x, border)))
         if not whole[1]:  # a fractional last row ends at v = 1
             _, land_y, _ = g.separate(land)
-            miss = g.max(miss, g.greater(land_y, b["last_row"] - row))
+            miss = g.max(miss, g.greater(land_y, b["last_row"] - row - margin))
         return miss
 
     piece = {"id": brick_id, "mask": mask, "slope_u": slope_u, "slope_v": slope_v}
     if h_in is None:
-        # the quick test: the ray (from the classified point, a nudge ahead: the stage's piece)
-        # at the piece's lowest height, the mortar's or the lowest brick top (at least 0)
+        # the quick test: the ray at the piece's lowest height, the mortar's or the lowest brick
+        # top (at least 0)
         lowest_top = g.max(-(b["hv"] + b["half_tilt"] * 2.0), -1.0)
         low = g.math("MULTIPLY_ADD", mask, lowest_top + b["mortar_depth"], -b["mortar_depth"])
         piece["cell"], piece["brick"] = g.combine(fx, fy, 0.0), brick
@@ -251,9 +251,12 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
         scale_u, scale_v = -b["depth"] * b["cx"], -b["depth"] * b["cy"]
         piece["tilt_u"] = g.math("MULTIPLY_ADD", a_u, per_u * (2.0 * scale_u), -per_u * scale_u)
         piece["tilt_v"] = g.math("MULTIPLY_ADD", a_v, per_v * (2.0 * scale_v), -per_v * scale_v)
-    sign_x, sign_y, _ = g.separate(b["signs"])
-    at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
-    at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
+    if h_in is None:
+        at_x, at_y = fx, fy
+    else:
+        sign_x, sign_y, _ = g.separate(b["signs"])
+        at_x = g.math("MULTIPLY_ADD", sign_x, core.NUDGE, fx)  # the ray's position in cell units (fx less the nudge)
+        at_y = g.math("MULTIPLY_ADD", sign_y, core.NUDGE, fy)
     # the plane's height less 1 there: slope·at − max(slope, 0)·(bx, by) − Height Variance·r0 on a
     # brick (mask·max(lean, 0) = max(slope, 0)), −Mortar Depth on the mortar
     lift = g.math("MULTIPLY_ADD", mask, g.math("MULTIPLY_ADD", r0, -b["hv"], b["mortar_depth"]), -b["mortar_depth"])
@@ -262,11 +265,34 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     gap = below if h_in is None else below + (1.0 - h_in)
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
     fall = gap / closing  # the hit height less h_in; a hit only where closing > 0 (then fall ≤ 0)
-    miss = misses(g.vmath("MULTIPLY_ADD", fall, b["rates"], g.combine(at_x, at_y, 0.0)))  # (land_x, land_y, fall)
+    at = piece["cell"] if h_in is None else g.combine(at_x, at_y, 0.0)
+    miss = misses(g.vmath("MULTIPLY_ADD", fall, b["rates"], at))  # (land_x, land_y, fall)
     hit = (1.0 if h_in is None else h_in) + fall
     if low_planes and h_in is not None:  # a hit at or below height 0 is the bottom's (from the entry: clamped)
         miss = g.max(miss, 1.0 - g.greater(hit, 0.0))
     return piece | {"hit": hit, "miss": miss, "below": below, "gap": gap, "closing": closing}
+
+
+def _piece_units(g, b, brick, margin):
+    """The Multiply Add that takes a point of the cell (x, y in its units, the fall in z) to the
+    piece's own units: (per width, offset) for the piece of ``brick`` (its flags (in_x, in_y, 0)),
+    its rectangle ``margin`` cells narrower on each side, so that a point lies in it where the
+    floors of x and y are 0; the z lane gives −fall / 2 less :data:`START_FALL`. A side too narrow
+    for the margins never holds a point. Constants all (Cycles folds them), but for ``brick``."""
+    lanes = []
+    for share in (b["bx"], b["by"]):
+        width = {}
+        for key, low, span in (("brick", margin, share - 2.0 * margin), ("mortar", share + margin,
+                                                                         1.0 - share - 2.0 * margin)):
+            fits = g.greater(span, 0.0)
+            per = fits / span  # 0 where it does not fit (Cycles divides by 0 as 0)
+            width[key] = (per, select(g, fits, -low * per, -1.0))
+        lanes.append(width)
+    per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(*(w["brick"][0] - w["mortar"][0] for w in lanes), 0.0),
+                        g.combine(*(w["mortar"][0] for w in lanes), -0.5))
+    offset = g.vmath("MULTIPLY_ADD", brick, g.combine(*(w["brick"][1] - w["mortar"][1] for w in lanes), 0.0),
+                     g.combine(*(w["mortar"][1] for w in lanes), -START_FALL))
+    return per_width, offset
 
 
 def _cycles_bitangent(g, n, t, uv_map):
