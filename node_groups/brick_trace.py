@@ -141,9 +141,14 @@ def _second_piece(g, b, first, whole, low_planes):
     decide) and meets the next piece: on its side wall where the piece's plane lies at or above
     the ray there (the hit the stage's nudge inside, the wall's normal), else on its plane inside
     its rectangle as :func:`_entry_piece` tests it — what the second stage finds."""
-    h_exit, drop_x, drop_y = _entry_exit(g, b, first) if all(whole) else _piece_exit(g, 1.0, b)
+    if all(whole):  # the entry piece is the entry's own (_piece_ahead): a sliver is left to the stages
+        h_exit, drop_x, drop_y, sliver = _entry_exit(g, b, first)
+    else:
+        (h_exit, drop_x, drop_y), sliver = _piece_exit(g, 1.0, b), 0.0
     above_first = g.math("MULTIPLY_ADD", h_exit - 1.0, first["closing"], -first["below"])  # ray − plane at the exit
     left = g.greater(above_first, 0.0) * g.greater(h_exit, 0.0) * g.less(first["below"], 0.0)
+    if not isinstance(sliver, float):
+        left = left * (1.0 - sliver)
     h_entered = (h_exit - 1.0) + 1.0  # the stage's next height, rounded as the stages' state is
     piece = _piece_ahead(g, b, h_entered, whole, low_planes)
     wall = 1.0 - g.less(piece["gap"], 0.0)  # the plane at or above the ray where it enters
@@ -159,7 +164,8 @@ def _entry_exit(g, b, first):
     """:func:`_piece_exit` from the entry (height 1) with whole counts, read from the entry
     piece's classification (``first``: its position in the cell and its rectangle's flags): the
     next line ahead per axis is the rectangle's side the ray runs to, so the distance to it is
-    taken in the cell's own units (the stage takes it from the tile's: the same up to rounding)."""
+    taken in the cell's own units (the stage takes it from the tile's: the same up to rounding);
+    besides, "sliver": 1 where a line lies less than a nudge ahead."""
     rising = g.combine(b["rising_x"], b["rising_y"], 0.0)
     brick_share = g.combine(b["bx"], b["by"], 0.0)
     # the side ahead: rising (towards larger positions) the brick's end or the cell's, falling its start or the brick's end
@@ -168,7 +174,11 @@ def _entry_exit(g, b, first):
     ahead = g.vmath("MULTIPLY_ADD", first["brick"], towards, start)
     distance = g.vmath("ABSOLUTE", ahead - first["cell"])  # from the entry (the stage: a nudge ahead, plus the nudge)
     drop_x, drop_y, _ = g.separate(distance / g.combine(b["speed_x"], b["speed_y"], 1.0))
-    return g.max(1.0 - g.min(drop_x, drop_y), 0.0), drop_x, drop_y
+    # an entry within a nudge before a line: the stage's nudged point lies past it, in the next
+    # piece, which it takes for the whole first stage (the sliver before the line included)
+    across_x, across_y, _ = g.separate(distance)
+    sliver = g.less(g.min(across_x, across_y), core.NUDGE)
+    return g.max(1.0 - g.min(drop_x, drop_y), 0.0), drop_x, drop_y, sliver
 
 
 def _plane_normal(g, b, piece, wall, along_x=0.0):
@@ -197,12 +207,14 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     brick's normal in the tangent frame: its slopes times −Depth · the cell counts, before the
     mask), "cell" (the classified point's position in the cell) and "brick" (its rectangle's flags).
     ``b["rates"]`` holds 1 in z, the height lane of the rectangle tests."""
-    if h_in is None:
-        # the entry itself, wrapped as the brick group wraps the surface UV (no nudge: the tests
-        # keep a nudge's margin instead); Cycles folds the ray's offset away at the default Reference 1
-        ahead = g.vmath("FRACTION", g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"])
-    else:  # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
+    itself = h_in is None and all(whole)  # the entry itself, not the point a nudge ahead
+    if h_in is None:  # Cycles folds the ray's offset away at the default Reference 1
+        entry = g.scale(b["p"], 1.0 - b["ref"]) + b["uv0"]
+    else:
         entry = g.vmath("MULTIPLY_ADD", b["p"], h_in - b["ref"], b["uv0"])
+    if itself:  # wrapped as the brick group wraps the surface UV; the tests keep a nudge's margin instead
+        ahead = g.vmath("FRACTION", entry)
+    else:  # _forward (the nudge: the sign of the cell rate times a constant, exact), then the cells' own wrap
         ahead = g.vmath("FRACTION", g.vmath("FRACTION", g.vmath("MULTIPLY_ADD", b["signs"], b["nudge_step"], entry)))
     big_x, big_y, _ = g.separate(ahead * b["cell_size"])
     fx, fy, brick_id, row, parity, column = cells_of_tile(g, big_x, big_y, b["cx"], cycles_only=True)
@@ -222,7 +234,7 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     # bottom's, on the same piece) where all three lie in [0, 1), i.e. their floors are 0
     # (vectors: fewer nodes)
     brick = g.combine(in_x, in_y, 0.0)
-    margin = core.NUDGE if h_in is None else 0.0
+    margin = core.NUDGE if itself else 0.0
     per_width, offset = _piece_units(g, b, brick, margin)
 
     def misses(land):  # 0 where ``land`` (x, y in the cell's units, the fall in z) lies in the piece
@@ -251,7 +263,7 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
         scale_u, scale_v = -b["depth"] * b["cx"], -b["depth"] * b["cy"]
         piece["tilt_u"] = g.math("MULTIPLY_ADD", a_u, per_u * (2.0 * scale_u), -per_u * scale_u)
         piece["tilt_v"] = g.math("MULTIPLY_ADD", a_v, per_v * (2.0 * scale_v), -per_v * scale_v)
-    if h_in is None:
+    if itself:
         at_x, at_y = fx, fy
     else:
         sign_x, sign_y, _ = g.separate(b["signs"])
@@ -265,7 +277,7 @@ def _piece_ahead(g, b, h_in, whole, low_planes):
     gap = below if h_in is None else below + (1.0 - h_in)
     closing = 1.0 - g.math("MULTIPLY_ADD", slope_u, b["rate_x"], slope_v * b["rate_y"])  # ray minus plane per unit of h
     fall = gap / closing  # the hit height less h_in; a hit only where closing > 0 (then fall ≤ 0)
-    at = piece["cell"] if h_in is None else g.combine(at_x, at_y, 0.0)
+    at = piece["cell"] if itself else g.combine(at_x, at_y, 0.0)
     miss = misses(g.vmath("MULTIPLY_ADD", fall, b["rates"], at))  # (land_x, land_y, fall)
     hit = (1.0 if h_in is None else h_in) + fall
     if low_planes and h_in is not None:  # a hit at or below height 0 is the bottom's (from the entry: clamped)

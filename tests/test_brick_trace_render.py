@@ -340,6 +340,48 @@ def test_cycles_quick_entry_test_keeps_only_first_stage_hits_and_leaves_a_few_to
         assert (image["Height"][quick] == 0.0).any()
 
 
+def test_cycles_shortcuts_leave_an_entry_a_nudge_before_a_line_to_the_piece_past_it():
+    """The shortcuts classify the entry itself, the stages a nudge ahead: a pixel whose entry lies
+    within a nudge before a brick's start (u shifted there), seen so nearly head-on that the ray
+    stays in that sliver down to the lowest brick top, meets the mortar's floor past the line in
+    the first stage (the numpy reference says so; the shortcuts' tests keep a nudge's margin from
+    the line), and the early-out tree renders the one chain's pixels there too."""
+    # nearly head-on: the stage's first interval runs to the far side of the mortar past the line,
+    # its midpoint past the line too, while the ray reaches the lowest brick top inside the sliver
+    view_deg, depth, values = 0.1, DEPTH, dict(VALUES, tilt=0.05, height_variance=0.05)
+    options = dict(depth=depth, tracing="exact", cell_steps=8, **values)
+    plane = sunlit_wall(view_deg)
+    if not early_out_self_shadow(lambda: brick_wall_material("Sliver", obj=plane, **options), "exact brick", 8, 0):
+        return  # this Blender builds the one chain (checked)
+    material = brick_wall_material("Sliver", obj=plane, **options)
+    render.aov_output(material.node_tree, material.node_tree.nodes.new("ShaderNodeUVMap").outputs["UV"], "uv")
+    uv = render.render(resolution=(48, 48), aovs={"uv": "COLOR"}).aovs["uv"][..., :2]
+    # a pixel a fifth of the way into a brick row; u moved so that it lies half a nudge past the
+    # start of its brick (the ray runs towards smaller u: the line lies ahead)
+    cx, cy = values["bricks_x"], values["bricks_y"]
+    row, column = 24, 24
+    u, v = (float(c) for c in uv[row, column])
+    y = v * cy
+    y_pick = math.floor(y) + 0.2
+    shift_v = (y_pick - y) / cy
+    parity = math.floor(y_pick) % 2
+    x = u * cx + parity * 0.5
+    shift_u = (math.floor(x) + 0.5 * brick_trace.NUDGE - x) / cx
+    layer = plane.data.uv_layers["UVMap"]
+    coords = np.zeros(len(layer.data) * 2, np.float32)
+    layer.data.foreach_get("uv", coords)
+    coords[0::2] += shift_u
+    coords[1::2] += shift_v
+    layer.data.foreach_set("uv", coords)
+    entry = uv[row, column] + np.float32([shift_u, shift_v])
+    view = bench.view_vector(view_deg)[None].astype(np.float32)
+    hit = brick_trace.trace_bricks(entry[None].astype(np.float32), view, depth=depth, cell_steps=8, **values)
+    on_brick = core.brick_field(entry[:1], entry[1:], **values)["mask"][0]
+    mortar_floor = 1.0 - core.DEFAULTS["mortar_depth"]
+    assert (on_brick, float(hit.height[0]), int(hit.steps[0])) == (1.0, mortar_floor, 1)  # the stage's mortar
+    _tree_renders_the_one_chain_image(plane, "Sliver", options)
+
+
 def _tree_renders_the_one_chain_image(plane, name, options):
     """Where this Blender builds Cycles' early-out tree of ``options``: assert that it renders
     the one chain's pixels and return the tracer group node of a third material "``name`` Go"
