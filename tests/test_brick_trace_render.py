@@ -267,9 +267,7 @@ def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_pl
     """Where "Go 0" is 1 and "Go 1" is 0 the second shortcut's hit (the piece after the entry
     piece, before any stage) is the one chain's: its "UV 1" the traced UV and its "Normal 1" the
     traced normal, up to float rounding, both on side walls (a horizontal normal) and on planes;
-    it keeps every ray the first shortcut leaves that the chain's second stage hits, and no other
-    but first-stage hits (an entry within a nudge before a line: the stage takes the piece past it,
-    stop 1 its second piece)."""
+    it keeps every ray the first shortcut leaves that the chain's second stage hits, and no other."""
     plane = sunlit_wall(60.0)
     options = dict(depth=DEPTH, tracing="exact", cell_steps=8, **VALUES)
     if early_out_self_shadow(lambda: brick_wall_material("Second", obj=plane, **options),
@@ -290,8 +288,7 @@ def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_pl
     kept = missed & (result.aovs["go_1"] < 0.5)
     second_stage = missed & (result.aovs["cell_steps"] == 2.0)
     assert 0.02 < second_stage.sum() / covered.sum() < second_stage.sum() / missed.sum() < 0.9
-    assert (kept >= second_stage).all() and (result.aovs["cell_steps"][kept & ~second_stage] == 1.0).all(), \
-        (kept.sum(), second_stage.sum())
+    assert (kept == second_stage).all(), (kept.sum(), second_stage.sum())
     uv_error = np.abs(result.aovs["uv_1"][..., :2] - result.aovs["uv"][..., :2]).max(-1)[kept]
     normal_error = np.abs(result.aovs["normal_1"] - result.aovs["normal"]).max(-1)[kept]
     assert uv_error.max() < 1e-6 and normal_error.max() < 1e-5, (uv_error.max(), normal_error.max())
