@@ -291,6 +291,14 @@ def _piece_units(g, b, brick, margin):
     its rectangle ``margin`` cells narrower on each side, so that a point lies in it where the
     floors of x and y are 0; the z lane gives −fall / 2 less :data:`START_FALL`. A side too narrow
     for the margins never holds a point. Constants all (Cycles folds them), but for ``brick``."""
+    if not margin:  # the whole rectangle: a mortar of no width holds no piece (Cycles divides by 0 as 0)
+        per_mortar_x, per_mortar_y = 1.0 / (1.0 - b["bx"]), 1.0 / (1.0 - b["by"])
+        per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(1.0 / b["bx_safe"] - per_mortar_x,
+                                                             1.0 / b["by_safe"] - per_mortar_y, 0.0),
+                            g.combine(per_mortar_x, per_mortar_y, -0.5))
+        offset = g.vmath("MULTIPLY_ADD", brick, g.combine(b["bx"] * per_mortar_x, b["by"] * per_mortar_y, 0.0),
+                         g.combine(-b["bx"] * per_mortar_x, -b["by"] * per_mortar_y, -START_FALL))
+        return per_width, offset
     lanes = []
     for share in (b["bx"], b["by"]):
         width = {}
@@ -298,7 +306,7 @@ def _piece_units(g, b, brick, margin):
                                                                          1.0 - share - 2.0 * margin)):
             fits = g.greater(span, 0.0)
             per = fits / span  # 0 where it does not fit (Cycles divides by 0 as 0)
-            width[key] = (per, select(g, fits, -low * per, -1.0))
+            width[key] = (per, g.math("MULTIPLY_ADD", per, -low, fits - 1.0))  # −1 where it does not fit
         lanes.append(width)
     per_width = g.vmath("MULTIPLY_ADD", brick, g.combine(*(w["brick"][0] - w["mortar"][0] for w in lanes), 0.0),
                         g.combine(*(w["mortar"][0] for w in lanes), -0.5))
