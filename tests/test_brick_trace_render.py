@@ -10,6 +10,7 @@ from bumpkit import render
 from bumpkit.addon.bench import brick as bench
 from bumpkit.addon.core import brick as core
 from bumpkit.addon.core import brick_trace
+from bumpkit.node_groups.brick_trace import QUICK_GO
 from bumpkit.node_groups.brick_wall import brick_wall_material, early_out_stops, exact_cell_steps
 from bumpkit.node_groups.graph import count_nodes
 from imagetest import nonfinite_pixels
@@ -226,7 +227,7 @@ def test_cycles_stops_after_the_stage_of_the_hit_and_renders_the_one_chain_image
             facs.append(mix.inputs[0].links[0].from_socket.name)
             assert mix.inputs[1].links[0].from_node.bl_idname == "ShaderNodeBsdfPrincipled"
             mix = mix.inputs[2].links[0].from_node
-        assert facs == [f"Go {k}" for k in stops]
+        assert facs == [QUICK_GO, *(f"Go {k}" for k in stops)]
         assert mix == outputs["EEVEE"].inputs["Surface"].links[0].from_node  # the last stage's
         # where the rays hit: the numpy reference fed the rendered surface UVs (no AOV of the
         # material's own, so Cycles compiles the branches without forcing every stage)
@@ -294,6 +295,88 @@ def test_cycles_second_piece_shortcut_keeps_the_second_stage_hit_on_walls_and_pl
     facing = np.abs((result.aovs["normal_1"] * result.aovs["geometry"]).sum(-1))[kept]
     walls = facing < 1e-4
     assert 0.2 < walls.mean() < 0.9, walls.mean()  # side walls and planes
+
+
+LOW = dict(bricks_x=4, bricks_y=8, mortar=0.125, tilt=1.0, height_variance=1.0, seed=4)
+
+
+@pytest.mark.parametrize("values", [VALUES, LOW], ids=["bricks", "low tops"])
+def test_cycles_quick_entry_test_keeps_only_first_stage_hits_and_leaves_a_few_to_go_0(values):
+    """Where "Quick 0" is 0 (the ray at the entry piece's lowest height still inside the piece)
+    the ray hits in the entry piece: the chain hits in its first stage, and "UV 0" and "Normal 0"
+    are its traced UV and normal, up to float rounding, on brick tops and on the mortar's floor (a
+    shallow wall, so that rays reach it), with tops that reach below height 0 also where the chain
+    ends on the bottom there ("Go 0" is 0 there but on the bottom). It keeps most of the rays "Go
+    0" keeps, not all."""
+    plane = sunlit_wall(60.0)
+    options = dict(depth=0.01, tracing="exact", cell_steps=12, **values)
+    if early_out_self_shadow(lambda: brick_wall_material("Quick", obj=plane, **options), "exact brick", 12, 0) is None:
+        return  # no early-out tree on this Blender (checked)
+    material = brick_wall_material("Quick", obj=plane, **options)
+    tracer = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup" and QUICK_GO in n.outputs)
+    aovs = {QUICK_GO: "VALUE", "Go 0": "VALUE", "UV 0": "COLOR", "UV": "COLOR", "Height": "VALUE",
+            "Cell Steps": "VALUE", "Normal 0": "COLOR", "Normal": "COLOR", "Mask 0": "VALUE"}
+    names = {output: output.lower().replace(" ", "_") for output in aovs}
+    for output, name in names.items():
+        render.aov_output(material.node_tree, tracer.outputs[output], name)
+    result = render.render(resolution=(48, 48), aovs={names[output]: kind for output, kind in aovs.items()})
+    image = {output: result.aovs[name] for output, name in names.items()}
+    covered = result.alpha > 0.5
+    quick = covered & (image[QUICK_GO] < 0.5)
+    kept = covered & (image["Go 0"] < 0.5)
+    assert (image["Cell Steps"][quick] == 1.0).all()
+    assert (image["Go 0"][quick & (image["Height"] > 0.0)] == 0.0).all()
+    assert 0.5 < (quick & kept).sum() / kept.sum() < 1.0, ((quick & kept).sum(), kept.sum())
+    error = np.abs(image["UV 0"][..., :2] - image["UV"][..., :2]).max(-1)[quick]
+    assert error.max() < 1e-6, (np.sort(error)[-5:], (error > 1e-6).sum())
+    normal = image["Normal 0"] / np.maximum(np.linalg.norm(image["Normal 0"], axis=-1, keepdims=True), 1e-30)
+    normal_error = np.abs(normal - image["Normal"]).max(-1)[quick]
+    assert normal_error.max() < 1e-5, (np.sort(normal_error)[-5:], (normal_error > 1e-5).sum())
+    assert (image["Mask 0"][quick] == 0.0).any() and (image["Mask 0"][quick] == 1.0).any()
+    if values is LOW:  # some of them end on the bottom, on the entry piece
+        assert (image["Height"][quick] == 0.0).any()
+
+
+def test_cycles_shortcuts_leave_an_entry_a_nudge_before_a_line_to_the_piece_past_it():
+    """The shortcuts classify the entry itself, the stages a nudge ahead: a pixel whose entry lies
+    within a nudge before a brick's start (u shifted there), seen so nearly head-on that the ray
+    stays in that sliver down to the lowest brick top, meets the mortar's floor past the line in
+    the first stage (the numpy reference says so; the shortcuts' tests keep a nudge's margin from
+    the line), and the early-out tree renders the one chain's pixels there too."""
+    # nearly head-on: the stage's first interval runs to the far side of the mortar past the line,
+    # its midpoint past the line too, while the ray reaches the lowest brick top inside the sliver
+    view_deg, depth, values = 0.1, DEPTH, dict(VALUES, tilt=0.05, height_variance=0.05)
+    options = dict(depth=depth, tracing="exact", cell_steps=8, **values)
+    plane = sunlit_wall(view_deg)
+    if not early_out_self_shadow(lambda: brick_wall_material("Sliver", obj=plane, **options), "exact brick", 8, 0):
+        return  # this Blender builds the one chain (checked)
+    material = brick_wall_material("Sliver", obj=plane, **options)
+    render.aov_output(material.node_tree, material.node_tree.nodes.new("ShaderNodeUVMap").outputs["UV"], "uv")
+    uv = render.render(resolution=(48, 48), aovs={"uv": "COLOR"}).aovs["uv"][..., :2]
+    # a pixel a fifth of the way into a brick row; u moved so that it lies half a nudge past the
+    # start of its brick (the ray runs towards smaller u: the line lies ahead)
+    cx, cy = values["bricks_x"], values["bricks_y"]
+    row, column = 24, 24
+    u, v = (float(c) for c in uv[row, column])
+    y = v * cy
+    y_pick = math.floor(y) + 0.2
+    shift_v = (y_pick - y) / cy
+    parity = math.floor(y_pick) % 2
+    x = u * cx + parity * 0.5
+    shift_u = (math.floor(x) + 0.5 * brick_trace.NUDGE - x) / cx
+    layer = plane.data.uv_layers["UVMap"]
+    coords = np.zeros(len(layer.data) * 2, np.float32)
+    layer.data.foreach_get("uv", coords)
+    coords[0::2] += shift_u
+    coords[1::2] += shift_v
+    layer.data.foreach_set("uv", coords)
+    entry = uv[row, column] + np.float32([shift_u, shift_v])
+    view = bench.view_vector(view_deg)[None].astype(np.float32)
+    hit = brick_trace.trace_bricks(entry[None].astype(np.float32), view, depth=depth, cell_steps=8, **values)
+    on_brick = core.brick_field(entry[:1], entry[1:], **values)["mask"][0]
+    mortar_floor = 1.0 - core.DEFAULTS["mortar_depth"]
+    assert (on_brick, float(hit.height[0]), int(hit.steps[0])) == (1.0, mortar_floor, 1)  # the stage's mortar
+    _tree_renders_the_one_chain_image(plane, "Sliver", options)
 
 
 def _tree_renders_the_one_chain_image(plane, name, options):
