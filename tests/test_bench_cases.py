@@ -37,7 +37,28 @@ def test_rounds_give_the_median_ratio_to_the_principled_timed_beside_each_round(
     merged = cost._timed_rounds([measured(3.0, 2.0), measured(1.2, 1.0), measured(9.0, 3.0)])
     assert merged["cycles_ratio"] == merged["cycles_cpu_ratio"] == 1.5  # of 1.5, 1.2 and 3.0
     assert (merged["cycles_ratio_min"], merged["cycles_ratio_max"]) == (1.2, 3.0)
+    assert merged["cycles_cpu_ratio_rounds"] == [1.5, 1.2, 3.0]
     assert merged["rounds"] == 3 and merged["seconds"] == 3.0 and merged["peak_rss_mb"] == 409.0
     assert merged["nodes"] == 7 and "principled_seconds" not in merged
     one = cost._timed_rounds([measured(3.0, 2.0)])
     assert one["cycles_ratio"] == 1.5 and "rounds" not in one and "cycles_ratio_min" not in one
+
+
+def test_a_report_with_rounds_keeps_each_rounds_ratios_with_the_rows_parameters(monkeypatch):
+    """The rows' path from the processes' results to the report, the processes replaced by their
+    results (what a round of renders returns; the renders themselves are the cost bench's)."""
+    timings = iter([(2.0, 2.0), (2.4, 2.0), (3.0, 2.0)])
+
+    def run_case(case, engine, resolution, fidelity):
+        if engine == "eevee":
+            return {name: 1.5 for name in case}
+        seconds, plain = next(timings)
+        return {"seconds": seconds, "cpu_seconds": seconds, "principled_seconds": plain,
+                "principled_cpu_seconds": plain, "peak_rss_mb": 400.0, "nodes": 2, "nodes_expanded": 2,
+                "build_seconds": 0.01}
+
+    monkeypatch.setattr(cost, "run_case", run_case)
+    (principled,) = cost.rows(True, cases=["principled"], rounds=3)
+    assert principled["metrics"]["cycles_cpu_ratio"] == 1.2 and principled["metrics"]["rounds"] == 3
+    assert principled["params"]["cycles_cpu_ratio_rounds"] == [1.0, 1.2, 1.5]
+    assert "cycles_cpu_ratio_rounds" not in principled["metrics"]

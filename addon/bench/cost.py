@@ -640,14 +640,16 @@ def _backend(case):
 def _timed_rounds(results):
     """One case's measurement from its rounds (each a ``cycles_worker`` result, the first with the
     fidelity): the first round's figures, and the Cycles ratios as the median over the rounds
-    with their lowest and highest (``_min``, ``_max``)."""
+    with their lowest and highest (``_min``, ``_max``) and each round's (``_rounds``, in order;
+    the report keeps these lists with the row's parameters)."""
     merged = dict(results[0])
     for ratio, seconds, plain in (("cycles_ratio", "seconds", "principled_seconds"),
                                   ("cycles_cpu_ratio", "cpu_seconds", "principled_cpu_seconds")):
         ratios = [r[seconds] / r[plain] for r in results]
         merged[ratio] = median(ratios)
-        if len(results) > 1:
+        if len(results) > 1:  # each round's too, so two cases compare round by round
             merged[f"{ratio}_min"], merged[f"{ratio}_max"] = min(ratios), max(ratios)
+            merged[f"{ratio}_rounds"] = ratios
     merged["seconds"] = median([r["seconds"] for r in results])
     merged["peak_rss_mb"] = max(r["peak_rss_mb"] for r in results)
     for key in ("principled_seconds", "principled_cpu_seconds", "cpu_seconds"):
@@ -702,6 +704,7 @@ def rows(quick, cases=None, rounds=1):
         spec = CASES[case]
         params = {"setting": case, **({"generator": spec["key"], "values": spec["values"]}
                                       if spec["kind"] == "generator" else {"kind": spec["kind"]})}
+        params |= {key: m.pop(key) for key in list(m) if key.endswith("_rounds")}  # lists: not metrics
         yield row(_backend(case), case, params, m, seconds, peak_mb=peak)
     if chosen is None:
         yield from bake_rows((512,) if quick else (512, 1024, 2048))
