@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 from ..addon.core import pom as core
 from .graph import REPEAT_ZONE_OPTION, Graph, Technique, add_param, add_socket, ensure_group
-from .idioms import bitangent_sign, select
+from .idioms import bitangent_sign
 
 GROUP_NAME = "Bumpkit POM"
 TECHNIQUE = Technique("pom", GROUP_NAME, version=2, parameters=core.PARAMS)

@@ -21,7 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .instructions import KERNEL, total_instructions
+from .instructions import callgrind, total_instructions
 
 SAMPLES = (1, 9)
 CASES = {
@@ -148,10 +148,8 @@ def measure(cases, resolution=32, keep=None):
         folder.mkdir(parents=True, exist_ok=True)
         labels_path = folder / "labels.json"
         labels_path.unlink(missing_ok=True)  # a kept folder's labels of an earlier run
-        command = ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
-                   f"--callgrind-out-file={folder}/callgrind.out",
-                   sys.executable, "-m", f"{__package__}.brick_instructions", "--child", str(labels_path),
-                   "--cases", ",".join(cases), "--resolution", str(resolution)]
+        command = [*callgrind(f"{folder}/callgrind.out"), sys.executable, "-m", f"{__package__}.brick_instructions",
+                   "--child", str(labels_path), "--cases", ",".join(cases), "--resolution", str(resolution)]
         done = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         if done.returncode != 0 or not labels_path.is_file():
             raise RuntimeError(f"the render under callgrind failed ({done.returncode}): {done.stderr[-2000:]}")

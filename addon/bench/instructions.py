@@ -90,6 +90,13 @@ def _render_child(name, view, out, relief_name=RELIEF):
         json.dump({"resolution": list(resolution)}, file)
 
 
+def callgrind(counts):
+    """The command prefix that runs a process under callgrind, counting only inside the
+    path-tracing kernel (``KERNEL``), its counts written to ``counts``."""
+    return ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
+            f"--callgrind-out-file={counts}"]
+
+
 def total_instructions(callgrind_out):
     """The instructions collected (the file's ``totals:`` or ``summary:`` line)."""
     with open(callgrind_out, encoding="utf-8") as file:
@@ -103,14 +110,12 @@ def total_instructions(callgrind_out):
 def measure(name, view=VIEW, relief=RELIEF):
     """Instructions per sample of variant ``name`` at ``view`` degrees on ``relief`` (one process under
     callgrind)."""
-    valgrind = shutil.which("valgrind")
-    if valgrind is None:
+    if shutil.which("valgrind") is None:
         raise ValueError("valgrind: not found on PATH; install it to count instructions")
     with tempfile.TemporaryDirectory(prefix="bumpkit-callgrind-") as folder:
         out, counts = os.path.join(folder, "render.json"), os.path.join(folder, "callgrind.out")
-        command = [valgrind, "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={KERNEL}",
-                   f"--callgrind-out-file={counts}", sys.executable, "-m", "bumpkit.addon.bench.instructions", "--child", name,
-                   "--view", str(view), "--relief", relief, "--out", out]
+        command = [*callgrind(counts), sys.executable, "-m", "bumpkit.addon.bench.instructions",
+                   "--child", name, "--view", str(view), "--relief", relief, "--out", out]
         done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if done.returncode:
             raise RuntimeError(f"variant {name!r} under callgrind failed:\n{done.stderr[-3000:]}")
