@@ -102,3 +102,10 @@ def test_four_cone_steps_stay_finite_on_extreme_maps_at_89_degrees(name):
     assert np.isfinite(traced.uv).all() and np.isfinite(traced.height).all()
     assert ((traced.height >= 0) & (traced.height <= 1)).all()
     assert grazing.rising_slope_bound(image).min() > 0
+
+
+def test_scenes_are_relief_view_pairs_and_bad_ones_are_refused_in_one_line():
+    assert grazing.parse_scenes("fbm256:70, brick:45") == [("fbm256", 70.0), ("brick", 45.0)]
+    for bad in ("fbm256", "fbm256:90", "fbm256:steep", ":70", "fbm256:nan"):
+        with pytest.raises(ValueError, match=r"^--scenes=.*: allowed are relief:view pairs"):
+            grazing.parse_scenes(bad)

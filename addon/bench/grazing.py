@@ -19,6 +19,7 @@ most 2 cone steps (``core.pom.CONE_SKIP_STEPS``); numpy runs the same loop for m
 
 import argparse
 import contextlib
+import math
 import sys
 
 import numpy as np
@@ -216,6 +217,23 @@ HEADER = ["relief", "view", "tracer", "p95 / p99 (texels)", "stages before the h
           "stages paid: 8 hit stops / 8 stops placed for these rays / a stop at every stage", "instructions / the chain's: 8 hit stops / every stage"]
 
 
+def parse_scenes(text):
+    """``--scenes``: comma-separated ``relief:view`` pairs as [(relief, view degrees)], the view
+    0 to below 90; ``ValueError`` naming the parameter otherwise."""
+    scenes = []
+    for pair in text.split(","):
+        name, _, view = pair.strip().partition(":")
+        try:
+            degrees = float(view)
+        except ValueError:
+            degrees = math.nan
+        if not name or not 0 <= degrees < 90:  # refuses NaN too
+            raise ValueError(f"--scenes={text!r}: allowed are relief:view pairs, the view in degrees from 0 to "
+                             f"below 90, e.g. fbm256:70")
+        scenes.append((name, degrees))
+    return scenes
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m bumpkit.addon.bench.grazing",
                                      description="Stages paid and errors of the numpy tracers on the early-out "
@@ -223,12 +241,14 @@ def main(argv=None):
     parser.add_argument("--scenes", default="all",
                         help="comma-separated relief:view pairs, e.g. fbm256:70 (default: the early-out bench's)")
     args = parser.parse_args(argv)
-    scenes = SCENES if args.scenes == "all" else [(name, float(view)) for name, view in
-                                                  (pair.split(":") for pair in args.scenes.split(","))]
-    from .. import render
+    try:
+        scenes = SCENES if args.scenes == "all" else parse_scenes(args.scenes)
+        from .. import render
 
-    render.reset()
-    lines = [line for name, view in scenes for line in scene_lines(name, view)]
+        render.reset()
+        lines = [line for name, view in scenes for line in scene_lines(name, view)]
+    except ValueError as error:  # one line naming the parameter (an unknown relief included)
+        parser.error(str(error))
     print(markdown_table(HEADER, lines))
     print()
     print(markdown_table(CONE_HEADER, [cone_line(name) for name in dict.fromkeys(name for name, _ in scenes)]))
